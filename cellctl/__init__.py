@@ -1,0 +1,1 @@
+"""Supervisor of the machining cell: parameters, modes, passes, streams, logs, deploy."""

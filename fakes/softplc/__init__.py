@@ -1,0 +1,1 @@
+"""Structured Text runtime: loads a TwinCAT PLC project, compiles it to Python, runs it."""
