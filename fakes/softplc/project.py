@@ -1,0 +1,287 @@
+"""Reading a TwinCAT PLC project from disk: the ``.plcproj`` and every object it lists.
+
+The result is a list of ``SourceUnit`` records (one per POU, DUT, GVL or interface) holding blark's
+transformed declarations and bodies, plus the tasks and library references. Nothing here knows
+the language's semantics; that is the compiler's job.
+"""
+
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import blark.parse as bparse
+import blark.transform as tf
+
+from fakes.softplc.errors import PlcLoadError
+from fakes.softplc.model import SourceLocation, TaskConfig
+
+_MSBUILD_NS = "{http://schemas.microsoft.com/developer/msbuild/2003}"
+_OBJECT_SUFFIXES = {".tcpou", ".tcdut", ".tcgvl", ".tcio"}
+
+
+@dataclass
+class PropertyUnit:
+    name: str
+    decl: Any  # tf.Property of the getter (or setter when there is no getter)
+    get_decl: Any | None = None
+    get_body: Any | None = None
+    set_decl: Any | None = None
+    set_body: Any | None = None
+    location: SourceLocation | None = None
+
+
+@dataclass
+class SourceUnit:
+    """One top-level object of the project (a POU, a DUT, a GVL or an interface)."""
+
+    name: str
+    decl: Any  # tf.FunctionBlock / Program / Function / Interface / DataTypeDeclaration / GVL
+    file: str
+    body: Any | None = None  # tf.StatementList
+    methods: list[tuple[Any, Any]] = field(default_factory=list)  # (tf.Method, body)
+    properties: list[PropertyUnit] = field(default_factory=list)
+    actions: list[tuple[str, Any, SourceLocation]] = field(default_factory=list)
+    gvl_blocks: list[Any] = field(default_factory=list)  # tf.GlobalVariableDeclarations
+    comments: dict[int, list[str]] = field(default_factory=dict)  # line -> comment/pragma texts
+    library: str | None = None  # name of the library this unit comes from
+
+
+@dataclass
+class ProjectSources:
+    name: str
+    path: Path
+    units: list[SourceUnit]
+    tasks: list[TaskConfig]
+    library_refs: list[str]
+
+
+def _loc(file: str, meta: Any) -> SourceLocation:
+    line = getattr(meta, "line", None) or 0
+    return SourceLocation(file, int(line))
+
+
+def _syntax_error(result: Any, file: str) -> PlcLoadError:
+    exc = result.exception
+    line = getattr(exc, "line", None)
+    if isinstance(line, int) and result.line_map:
+        line = result.line_map.get(line, line)
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return PlcLoadError(
+        SourceLocation(file, int(line) if isinstance(line, int) else 0),
+        f"syntax error: {first}",
+        "fix the Structured Text; TwinCAT XAE would reject it too",
+    )
+
+
+def _collect_comments(result: Any, into: dict[int, list[str]]) -> None:
+    for tok in result.comments or []:
+        into.setdefault(int(tok.line), []).append(str(tok))
+
+
+def _first_item(result: Any, file: str) -> Any:
+    if result.exception is not None:
+        raise _syntax_error(result, file)
+    code = result.transform()
+    items = list(code.items)
+    return items[0] if items else None
+
+
+def parse_object_file(path: Path) -> list[SourceUnit]:
+    """Parse one .TcPOU/.TcDUT/.TcGVL/.TcIO file into its units."""
+    file = path.name
+    units: dict[str, SourceUnit] = {}
+    props: dict[tuple[str, str], PropertyUnit] = {}
+    try:
+        results = list(bparse.parse(path))
+    except Exception as exc:  # blark raises for XML it cannot read
+        raise PlcLoadError(
+            SourceLocation(file, 0), f"cannot read TwinCAT object: {exc}", "check the XML"
+        ) from exc
+    for res in results:
+        ident = res.identifier or ""
+        owner_name = (res.parent.identifier if res.parent is not None else None) or ident
+        owner_name = owner_name.split("/")[0].split(".")[0]
+        unit = units.get(owner_name.lower())
+        base, _, part = ident.partition("/")
+        pieces = base.split(".")
+        item = _first_item(res, file)
+        if unit is None:
+            unit = SourceUnit(name=owner_name, decl=None, file=file)
+            units[owner_name.lower()] = unit
+        _collect_comments(res, unit.comments)
+        stype = str(res.item.type)
+        if len(pieces) == 1 and stype == "var_global":
+            if item is not None:
+                unit.gvl_blocks.extend(
+                    i for i in res.transform().items if isinstance(i, tf.GlobalVariableDeclarations)
+                )
+                unit.decl = unit.decl or "GVL"
+            continue
+        if len(pieces) == 1:
+            if part == "implementation":
+                unit.body = item
+            else:
+                unit.decl = item
+            continue
+        member = pieces[1]
+        if stype == "action":
+            first = res.item.lines[0].lineno if res.item.lines else 0
+            unit.actions.append((member, item, SourceLocation(file, first)))
+        elif stype == "method":
+            if part == "implementation":
+                decl, _ = unit.methods[-1]
+                unit.methods[-1] = (decl, item)
+            else:
+                unit.methods.append((item, None))
+        elif stype in ("property_get", "property_set", "property"):
+            key = (owner_name.lower(), member.lower())
+            prop = props.get(key)
+            if prop is None:
+                prop = PropertyUnit(member, None)
+                props[key] = prop
+                unit.properties.append(prop)
+            if part == "declaration":
+                prop.decl = prop.decl or item
+                prop.location = prop.location or _loc(file, getattr(item, "meta", None))
+                if stype == "property_get":
+                    prop.get_decl = item
+                elif stype == "property_set":
+                    prop.set_decl = item
+            elif stype == "property_get":
+                prop.get_body = item if item is not None else tf.StatementList([])
+            elif stype == "property_set":
+                prop.set_body = item if item is not None else tf.StatementList([])
+        else:
+            raise PlcLoadError(
+                SourceLocation(file, 0), f"unsupported object part {ident!r} ({stype})", ""
+            )
+    return [u for u in units.values() if u.decl is not None]
+
+
+def parse_st_text(text: str, file: str, library: str | None = None) -> list[SourceUnit]:
+    """Parse plain ST text (as libraries ship it): TYPE, FUNCTION, FUNCTION_BLOCK, PROGRAM,
+    INTERFACE, VAR_GLOBAL, and METHOD/PROPERTY/ACTION items following their function block."""
+    res = bparse.parse_source_code(text, fn=file)
+    if res.exception is not None:
+        raise _syntax_error(res, file)
+    code = res.transform()
+    units: list[SourceUnit] = []
+    comments: dict[int, list[str]] = {}
+    _collect_comments(res, comments)
+    owner: SourceUnit | None = None
+    for item in code.items:
+        if isinstance(item, (tf.FunctionBlock, tf.Program, tf.Function, tf.Interface)):
+            owner = SourceUnit(str(item.name), item, file, body=item.body, library=library)
+            owner.comments = comments
+            units.append(owner)
+        elif isinstance(item, tf.DataTypeDeclaration):
+            name = str(getattr(item.declaration, "name", "?"))
+            unit = SourceUnit(name, item, file, library=library)
+            unit.comments = comments
+            units.append(unit)
+        elif isinstance(item, tf.GlobalVariableDeclarations):
+            name = str(item.name or Path(file).stem)
+            unit = SourceUnit(name, "GVL", file, gvl_blocks=[item], library=library)
+            unit.comments = comments
+            units.append(unit)
+        elif isinstance(item, (tf.Method, tf.Property, tf.Action)):
+            if owner is None:
+                raise PlcLoadError(
+                    _loc(file, item.meta),
+                    f"{type(item).__name__.upper()} {item.name} outside a FUNCTION_BLOCK",
+                    "put it after the FUNCTION_BLOCK it belongs to",
+                )
+            if isinstance(item, tf.Method):
+                owner.methods.append((item, item.body))
+            elif isinstance(item, tf.Action):
+                owner.actions.append((str(item.name), item.body, _loc(file, item.meta)))
+            else:
+                raise PlcLoadError(
+                    _loc(file, item.meta),
+                    "PROPERTY in plain ST library text",
+                    "libraries declare methods; write properties in .TcPOU objects",
+                )
+        else:
+            raise PlcLoadError(
+                _loc(file, getattr(item, "meta", None)),
+                f"unsupported top-level item {type(item).__name__}",
+                "",
+            )
+    return units
+
+
+def _text(el: ET.Element | None) -> str:
+    return (el.text or "").strip() if el is not None else ""
+
+
+def parse_task_file(path: Path) -> TaskConfig:
+    """A .TcTTO task object: name, cycle time (µs), priority, programs called."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise PlcLoadError(SourceLocation(path.name, 0), f"bad task XML: {exc}", "") from exc
+    task = root.find("Task")
+    if task is None:
+        raise PlcLoadError(SourceLocation(path.name, 0), "no <Task> element", "")
+    name = task.get("Name") or path.stem
+    cycle = _text(task.find("CycleTime"))
+    prio = _text(task.find("Priority"))
+    calls = [_text(pc.find("Name")) for pc in task.findall("PouCall")]
+    if not cycle.isdigit() or int(cycle) <= 0:
+        raise PlcLoadError(
+            SourceLocation(path.name, 0),
+            f"task {name}: <CycleTime> {cycle!r} is not a positive number of µs",
+            "1 ms is <CycleTime>1000</CycleTime>",
+        )
+    return TaskConfig(
+        name=name,
+        cycle_time_us=int(cycle),
+        priority=int(prio) if prio.lstrip("-").isdigit() else 20,
+        programs=[c for c in calls if c],
+    )
+
+
+def load_project_sources(path: str | Path) -> ProjectSources:
+    """Read the .plcproj and parse every object it lists."""
+    proj = Path(path)
+    if not proj.is_file():
+        raise PlcLoadError(SourceLocation(str(proj), 0), "project file not found", "")
+    try:
+        root = ET.parse(proj).getroot()
+    except ET.ParseError as exc:
+        raise PlcLoadError(SourceLocation(proj.name, 0), f"bad .plcproj XML: {exc}", "") from exc
+    ns = _MSBUILD_NS if root.tag.startswith(_MSBUILD_NS) else ""
+    name_el = root.find(f"./{ns}PropertyGroup/{ns}Name")
+    name = _text(name_el) or proj.stem
+    units: list[SourceUnit] = []
+    tasks: list[TaskConfig] = []
+    for item in root.iter(f"{ns}Compile"):
+        include = item.get("Include") or ""
+        rel = Path(*re.split(r"[\\/]", include))
+        full = proj.parent / rel
+        suffix = full.suffix.lower()
+        if not full.is_file():
+            raise PlcLoadError(
+                SourceLocation(proj.name, 0),
+                f"<Compile Include={include!r}> names a missing file",
+                "add the file or remove the item from the .plcproj",
+            )
+        if suffix in _OBJECT_SUFFIXES:
+            units.extend(parse_object_file(full))
+        elif suffix == ".tctto":
+            tasks.append(parse_task_file(full))
+    libs = [
+        (el.get("Include") or "").strip()
+        for el in root.iter(f"{ns}PlaceholderReference")
+        if el.get("Include")
+    ]
+    libs += [
+        (el.get("Include") or "").split(",")[0].strip()
+        for el in root.iter(f"{ns}LibraryReference")
+        if el.get("Include")
+    ]
+    return ProjectSources(name=name, path=proj, units=units, tasks=tasks, library_refs=libs)
