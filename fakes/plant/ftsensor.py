@@ -1,0 +1,185 @@
+"""ATI force/torque sensor (Delta SI-330-30 on a Net F/T box), as the PLC's input assembly. No I/O.
+
+The PLC reads six values in counts (force = counts / counts_per_n, torque = counts /
+counts_per_nm), a status word and a sample counter (ST_FtInput). The model adds to the true load
+on the tool: the tool's weight (``-m g`` along z, the sensor is above the tool), a constant bias
+(the zero offset that the PLC removes by taring in free space), and white Gaussian noise drawn
+from a seeded generator so runs are reproducible.
+
+Status word: 0 when healthy; bit 31 is the error summary and bit 17 flags saturation (a gauge
+beyond its calibrated range: the reading is clipped to the range). The sample counter advances
+with every sensor sample and wraps at 2^32.
+
+Fault injection: ``freeze`` (the box stops updating: counter and values stand still),
+``corrupt_status`` (status error bits set, values keep coming) and ``garbage`` (random counts
+with a healthy status and a running counter: only plausibility checks can catch it).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+Vec3 = tuple[float, float, float]
+
+GRAVITY_M_PER_S2 = 9.80665
+STATUS_ERROR = 1 << 31  # error summary
+STATUS_SATURATION = 1 << 17  # saturation or A/D error
+STATUS_CORRUPT = STATUS_ERROR | (1 << 18)  # what an injected status fault reports by default
+_U32 = 1 << 32
+_NOISE_BLOCK = 6 * 2048  # normal deviates drawn per refill: amortises the generator call
+
+
+class SensorFault(enum.Enum):
+    NONE = "none"
+    FREEZE = "freeze"
+    CORRUPT_STATUS = "corrupt_status"
+    GARBAGE = "garbage"
+
+
+@dataclass(frozen=True, slots=True)
+class SensorParams:
+    """Calibration, noise and mounting of the F/T sensor."""
+
+    counts_per_n: float = 1_000_000.0
+    counts_per_nm: float = 1_000_000.0
+    noise_force_n: float = 0.15  # standard deviation of the white noise per force axis
+    noise_torque_nm: float = 0.005  # standard deviation per torque axis
+    bias_n: Vec3 = (0.0, 0.0, 0.0)  # zero offset of the forces (removed by the PLC's tare)
+    bias_nm: Vec3 = (0.0, 0.0, 0.0)
+    tool_mass_kg: float = 0.0  # mass below the sensor: reads as -m g along z
+    tool_length_m: float = 0.1  # sensor origin to tool tip, along -z (lever of contact forces)
+    range_force_n: Vec3 = (330.0, 330.0, 990.0)  # calibrated range per force axis (±)
+    range_torque_nm: Vec3 = (30.0, 30.0, 30.0)
+    sample_rate_hz: float = 1000.0
+    initial_counter: int = 0  # sample counter at start (set near 2^32 to test the wrap)
+    seed: int = 1
+
+
+@dataclass(slots=True)
+class FtReading:
+    """The input assembly as the PLC sees it (ST_FtInput)."""
+
+    fx: int = 0  # counts
+    fy: int = 0
+    fz: int = 0
+    tx: int = 0
+    ty: int = 0
+    tz: int = 0
+    status: int = 0
+    sample_counter: int = 0
+
+
+class FtSensor:
+    """Turns the true force on the tool into counts, once per sensor sample."""
+
+    def __init__(self, params: SensorParams) -> None:
+        if params.sample_rate_hz <= 0.0:
+            raise ValueError("sample_rate_hz must be > 0")
+        top_counts = max(
+            max(params.range_force_n) * params.counts_per_n,
+            max(params.range_torque_nm) * params.counts_per_nm,
+        )
+        if top_counts >= 1 << 31:
+            raise ValueError("the calibrated range does not fit a DINT at this counts scaling")
+        self.params = params
+        self.reading = FtReading(sample_counter=params.initial_counter % _U32)
+        self.fault = SensorFault.NONE
+        self.corrupt_status_word = STATUS_CORRUPT
+        self._rng = np.random.default_rng(params.seed)
+        self._noise: list[float] = []
+        self._noise_at = 0
+        self._sample_period_s = 1.0 / params.sample_rate_hz
+        self._since_sample_s = 0.0
+        self.last_force_n: Vec3 = (0.0, 0.0, 0.0)  # last sampled load in N, before counts
+        self.last_torque_nm: Vec3 = (0.0, 0.0, 0.0)
+
+    # ---- fault injection -------------------------------------------------------------------
+    def freeze(self) -> None:
+        self.fault = SensorFault.FREEZE
+
+    def corrupt_status(self, status_word: int = STATUS_CORRUPT) -> None:
+        self.fault = SensorFault.CORRUPT_STATUS
+        self.corrupt_status_word = status_word % _U32
+
+    def garbage(self) -> None:
+        self.fault = SensorFault.GARBAGE
+
+    def clear_fault(self) -> None:
+        self.fault = SensorFault.NONE
+
+    # ---- sampling ----------------------------------------------------------------------------
+    def step(self, dt_s: float, contact_force_n: Vec3) -> None:
+        """Advance ``dt_s``; take a sample for every sample instant that passed."""
+        self._since_sample_s += dt_s
+        # The small tolerance keeps 1 ms cycles at 1 kHz from drifting a sample per few
+        # thousand cycles through rounding of the accumulated time.
+        samples = int((self._since_sample_s + 1e-12) / self._sample_period_s)
+        if samples <= 0:
+            return
+        self._since_sample_s -= samples * self._sample_period_s
+        if self.fault is SensorFault.FREEZE:
+            return
+        r = self.reading
+        r.sample_counter = (r.sample_counter + samples) % _U32
+        if self.fault is SensorFault.GARBAGE:
+            self._write_garbage()
+            return
+        self._sample(contact_force_n)
+        if self.fault is SensorFault.CORRUPT_STATUS:
+            r.status = self.corrupt_status_word
+
+    def _next_noise(self) -> list[float]:
+        at = self._noise_at
+        if at + 6 > len(self._noise):
+            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+            at = 0
+        self._noise_at = at + 6
+        return self._noise[at : at + 6]
+
+    def _sample(self, contact_force_n: Vec3) -> None:
+        p = self.params
+        fx, fy, fz = contact_force_n
+        # Contact at the tool tip, r = (0, 0, -L) from the sensor origin: T = r × F.
+        lever = p.tool_length_m
+        tx, ty, tz = lever * fy, -lever * fx, 0.0
+        fz -= p.tool_mass_kg * GRAVITY_M_PER_S2
+        n = self._next_noise()
+        sf, st = p.noise_force_n, p.noise_torque_nm
+        bf, bt = p.bias_n, p.bias_nm
+        values = (
+            fx + bf[0] + sf * n[0],
+            fy + bf[1] + sf * n[1],
+            fz + bf[2] + sf * n[2],
+            tx + bt[0] + st * n[3],
+            ty + bt[1] + st * n[4],
+            tz + bt[2] + st * n[5],
+        )
+        self.last_force_n = values[0:3]
+        self.last_torque_nm = values[3:6]
+        ranges = (*p.range_force_n, *p.range_torque_nm)
+        status = 0
+        clipped = []
+        for value, limit in zip(values, ranges, strict=True):
+            if value > limit:
+                value, status = limit, STATUS_ERROR | STATUS_SATURATION
+            elif value < -limit:
+                value, status = -limit, STATUS_ERROR | STATUS_SATURATION
+            clipped.append(value)
+        r = self.reading
+        cpf, cpt = p.counts_per_n, p.counts_per_nm
+        r.fx = round(clipped[0] * cpf)
+        r.fy = round(clipped[1] * cpf)
+        r.fz = round(clipped[2] * cpf)
+        r.tx = round(clipped[3] * cpt)
+        r.ty = round(clipped[4] * cpt)
+        r.tz = round(clipped[5] * cpt)
+        r.status = status
+
+    def _write_garbage(self) -> None:
+        values = self._rng.integers(-(1 << 31), 1 << 31, size=6).tolist()
+        r = self.reading
+        r.fx, r.fy, r.fz, r.tx, r.ty, r.tz = values
+        r.status = 0
