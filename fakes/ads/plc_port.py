@@ -1,0 +1,383 @@
+"""AMS port 851 of the fake target: the PLC runtime's ADS services over a ``PlcImage``.
+
+Memory by index group and offset (0x4040 internal, 0xF020 inputs, 0xF030 outputs), symbolic
+access (handles, value by name, symbol info, symbol version, symbol and data-type upload), sum
+commands and device notifications. Every refusal is the ADS code TwinCAT answers with; the image
+raises ``ImageError`` carrying it. The server calls ``handle`` with the runtime lock held, so a
+request never sees a half-executed cycle.
+"""
+
+from __future__ import annotations
+
+import itertools
+import struct
+from dataclasses import dataclass
+
+from fakes.ads import entries
+from fakes.ads.codec import (
+    AddNotificationRequest,
+    AmsHeader,
+    DeleteNotificationRequest,
+    PayloadError,
+    ReadRequest,
+    ReadWriteRequest,
+    Request,
+    WriteControlRequest,
+    WriteRequest,
+    encode_add_notification,
+    encode_data_response,
+    encode_device_info,
+    encode_error,
+    encode_result,
+    encode_state,
+)
+from fakes.ads.constants import (
+    ADSERR_DEVICE_INVALIDDATA,
+    ADSERR_DEVICE_INVALIDGRP,
+    ADSERR_DEVICE_INVALIDOFFSET,
+    ADSERR_DEVICE_INVALIDPARM,
+    ADSERR_DEVICE_INVALIDSIZE,
+    ADSERR_DEVICE_SRVNOTSUPP,
+    ADSERR_DEVICE_SYMBOLNOTFOUND,
+    ADSIGRP_DEVICE_DATA,
+    ADSIGRP_SUMUP_ADDDEVNOTE,
+    ADSIGRP_SUMUP_DELDEVNOTE,
+    ADSIGRP_SUMUP_READ,
+    ADSIGRP_SUMUP_READWRITE,
+    ADSIGRP_SUMUP_WRITE,
+    ADSIGRP_SYM_DT_INFOBYNAMEEX,
+    ADSIGRP_SYM_DT_UPLOAD,
+    ADSIGRP_SYM_HNDBYNAME,
+    ADSIGRP_SYM_INFOBYNAMEEX,
+    ADSIGRP_SYM_RELEASEHND,
+    ADSIGRP_SYM_UPLOAD,
+    ADSIGRP_SYM_UPLOADINFO,
+    ADSIGRP_SYM_UPLOADINFO2,
+    ADSIGRP_SYM_VALBYHND,
+    ADSIGRP_SYM_VALBYNAME,
+    ADSIGRP_SYM_VERSION,
+    AdsState,
+    Command,
+)
+from fakes.ads.notifications import NotificationManager
+from fakes.ads.transport import Connection
+from fakes.softplc.tables import (
+    IG_INPUTS,
+    IG_OUTPUTS,
+    IG_PLC_MEMORY,
+    ImageError,
+    PlcImage,
+    Symbol,
+)
+
+MEMORY_GROUPS = frozenset({IG_PLC_MEMORY, IG_INPUTS, IG_OUTPUTS})
+READ_ONLY_GROUPS = frozenset(
+    {
+        ADSIGRP_SYM_VERSION,
+        ADSIGRP_SYM_UPLOAD,
+        ADSIGRP_SYM_UPLOADINFO,
+        ADSIGRP_SYM_UPLOADINFO2,
+        ADSIGRP_SYM_DT_UPLOAD,
+        ADSIGRP_DEVICE_DATA,
+    }
+)
+PLC_DEVICE_NAME = "Plc30 App"
+TWINCAT_VERSION = (3, 1, 4024)
+
+_U32 = struct.Struct("<I")
+
+
+class _Refused(Exception):
+    def __init__(self, code: int) -> None:
+        super().__init__(code)
+        self.code = code
+
+
+def _name(data: bytes) -> str:
+    """A symbol name from request data: pyads sends a trailing NUL, other clients do not."""
+    return data.split(b"\0", 1)[0].decode("latin-1").strip()
+
+
+@dataclass
+class _Handle:
+    symbol: Symbol
+    conn: Connection
+
+
+@dataclass
+class _Tables:
+    version: int
+    symbols: bytes
+    n_symbols: int
+    datatypes: bytes
+    n_datatypes: int
+
+
+class PlcPort:
+    """Services of AMS port 851. ``state`` is the PLC application's RUN/STOP."""
+
+    def __init__(self, image: PlcImage, server_net_id: bytes, port: int) -> None:
+        self.port = port
+        self.image = image
+        self.state = AdsState.RUN
+        self.notifications = NotificationManager(image, server_net_id, port)
+        self._handles: dict[int, _Handle] = {}
+        self._next_handle = itertools.count(0x3_0000_01)
+        self._tables: _Tables | None = None
+
+    def load(self, image: PlcImage) -> None:
+        """Serve a new image (a reloaded program): all handles and notifications become invalid."""
+        self.image = image
+        self.notifications.set_image(image)
+        self.reset_clients()
+        self._tables = None
+
+    def reset_clients(self) -> None:
+        self._handles.clear()
+        self.notifications.clear()
+
+    def drop_connection(self, conn: Connection) -> None:
+        for handle in [h for h, e in self._handles.items() if e.conn is conn]:
+            del self._handles[handle]
+        self.notifications.drop_connection(conn)
+
+    @property
+    def running(self) -> bool:
+        return self.state == AdsState.RUN
+
+    # --- command dispatch -----------------------------------------------------------------
+
+    def handle(self, conn: Connection, header: AmsHeader, request: Request) -> bytes:
+        command = header.command
+        if command == Command.READ_DEVICE_INFO:
+            return encode_device_info(0, *TWINCAT_VERSION, PLC_DEVICE_NAME)
+        if command == Command.READ_STATE:
+            return encode_state(0, self.state, 0)
+        if isinstance(request, WriteControlRequest):
+            if request.ads_state in (AdsState.RUN, AdsState.STOP):
+                self.state = AdsState(request.ads_state)
+                return encode_result(0)
+            return encode_result(ADSERR_DEVICE_INVALIDPARM)
+        if isinstance(request, ReadRequest):
+            try:
+                return encode_data_response(0, self._read(conn, request))
+            except _Refused as exc:
+                return encode_data_response(exc.code, b"")
+        if isinstance(request, WriteRequest):
+            code = self._write_code(conn, request.index_group, request.index_offset, request.data)
+            return encode_result(code)
+        if isinstance(request, ReadWriteRequest):
+            try:
+                return encode_data_response(0, self._read_write(conn, header, request))
+            except _Refused as exc:
+                return encode_data_response(exc.code, b"")
+        if isinstance(request, AddNotificationRequest):
+            result, handle = self.notifications.add(
+                conn, header.source_net_id, header.source_port, request
+            )
+            return encode_add_notification(result, handle)
+        if isinstance(request, DeleteNotificationRequest):
+            return encode_result(self.notifications.delete(conn, request.handle))
+        return encode_error(command, ADSERR_DEVICE_SRVNOTSUPP)
+
+    # --- tables ---------------------------------------------------------------------------
+
+    def tables(self) -> _Tables:
+        version = self.image.symbol_version
+        if self._tables is None or self._tables.version != version:
+            symbols = self.image.symbols()
+            types = self.image.data_types()
+            self._tables = _Tables(
+                version,
+                entries.encode_symbol_table(symbols),
+                len(symbols),
+                entries.encode_datatype_table(types),
+                len(types),
+            )
+        return self._tables
+
+    # --- read -----------------------------------------------------------------------------
+
+    def _read(self, conn: Connection, req: ReadRequest) -> bytes:
+        ig, io, length = req.index_group, req.index_offset, req.length
+        if ig in MEMORY_GROUPS:
+            return self._image_read(ig, io, length)
+        if ig == ADSIGRP_SYM_VALBYHND:
+            return self._read_symbol(self._symbol_by_handle(io), length)
+        if ig == ADSIGRP_SYM_VERSION:
+            return self._fit(bytes((self.image.symbol_version & 0xFF,)), length)
+        if ig == ADSIGRP_SYM_UPLOAD:
+            return self._whole(self.tables().symbols, length)
+        if ig == ADSIGRP_SYM_DT_UPLOAD:
+            return self._whole(self.tables().datatypes, length)
+        if ig == ADSIGRP_SYM_UPLOADINFO:
+            t = self.tables()
+            return self._fit(entries.encode_upload_info(t.n_symbols, len(t.symbols)), length)
+        if ig == ADSIGRP_SYM_UPLOADINFO2:
+            t = self.tables()
+            info = entries.encode_upload_info2(
+                t.n_symbols, len(t.symbols), t.n_datatypes, len(t.datatypes)
+            )
+            return self._fit(info, length)
+        if ig == ADSIGRP_DEVICE_DATA:
+            # index offset 0: ADS state, 2: device state (u16 each)
+            state = struct.pack("<HH", self.state, 0)
+            if io not in (0, 2):
+                raise _Refused(ADSERR_DEVICE_INVALIDOFFSET)
+            return self._fit(state[io : io + 2], length)
+        raise _Refused(ADSERR_DEVICE_INVALIDGRP)
+
+    @staticmethod
+    def _fit(data: bytes, length: int) -> bytes:
+        """A fixed record: shorter buffers are refused, longer ones get the record only."""
+        if length < len(data):
+            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+        return data
+
+    @staticmethod
+    def _whole(data: bytes, length: int) -> bytes:
+        if length < len(data):
+            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+        return data
+
+    def _image_read(self, ig: int, io: int, length: int) -> bytes:
+        try:
+            return self.image.read_bytes(ig, io, length)
+        except ImageError as exc:
+            raise _Refused(exc.ads_error) from exc
+
+    def _read_symbol(self, symbol: Symbol, length: int) -> bytes:
+        if length > symbol.size:
+            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+        return self._image_read(symbol.index_group, symbol.index_offset, length)
+
+    def _symbol_by_handle(self, handle: int) -> Symbol:
+        entry = self._handles.get(handle)
+        if entry is None:
+            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
+        return entry.symbol
+
+    def _lookup(self, name: str) -> Symbol:
+        if not name:
+            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
+        try:
+            return self.image.lookup(name)
+        except ImageError as exc:
+            raise _Refused(exc.ads_error) from exc
+
+    # --- write ----------------------------------------------------------------------------
+
+    def _write_code(self, conn: Connection, ig: int, io: int, data: bytes) -> int:
+        try:
+            self._write(conn, ig, io, data)
+        except _Refused as exc:
+            return exc.code
+        return 0
+
+    def _write(self, conn: Connection, ig: int, io: int, data: bytes) -> None:
+        if ig in MEMORY_GROUPS:
+            self._image_write(ig, io, data)
+        elif ig == ADSIGRP_SYM_VALBYHND:
+            symbol = self._symbol_by_handle(io)
+            if len(data) > symbol.size:
+                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+            self._image_write(symbol.index_group, symbol.index_offset, data)
+        elif ig == ADSIGRP_SYM_RELEASEHND:
+            handle = _U32.unpack_from(data)[0] if len(data) >= 4 else io
+            entry = self._handles.get(handle)
+            if entry is None or entry.conn is not conn:
+                raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
+            del self._handles[handle]
+        elif ig in READ_ONLY_GROUPS:
+            raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
+        else:
+            raise _Refused(ADSERR_DEVICE_INVALIDGRP)
+
+    def _image_write(self, ig: int, io: int, data: bytes) -> None:
+        try:
+            self.image.write_bytes(ig, io, data)
+        except ImageError as exc:
+            raise _Refused(exc.ads_error) from exc
+
+    # --- read/write -----------------------------------------------------------------------
+
+    def _read_write(self, conn: Connection, header: AmsHeader, req: ReadWriteRequest) -> bytes:
+        ig, io, read_length, data = req.index_group, req.index_offset, req.read_length, req.data
+        if ig == ADSIGRP_SYM_HNDBYNAME:
+            symbol = self._lookup(_name(data))
+            handle = next(self._next_handle)
+            self._handles[handle] = _Handle(symbol, conn)
+            return self._fit(_U32.pack(handle), read_length)
+        if ig == ADSIGRP_SYM_VALBYNAME:
+            return self._read_symbol(self._lookup(_name(data)), read_length)
+        if ig == ADSIGRP_SYM_INFOBYNAMEEX:
+            entry = entries.encode_symbol_entry(self._lookup(_name(data)))
+            return self._fit(entry, read_length)
+        if ig == ADSIGRP_SYM_DT_INFOBYNAMEEX:
+            try:
+                datatype = self.image.data_type(_name(data))
+            except ImageError as exc:
+                raise _Refused(exc.ads_error) from exc
+            return self._fit(entries.encode_datatype_entry(datatype), read_length)
+        try:
+            if ig == ADSIGRP_SUMUP_READ:
+                return self._sum_read(conn, io, data, read_length)
+            if ig == ADSIGRP_SUMUP_WRITE:
+                items = entries.decode_sum_write(data, io)
+                codes = [self._write_code(conn, g, o, d) for g, o, d in items]
+                return b"".join(_U32.pack(c) for c in codes)
+            if ig == ADSIGRP_SUMUP_READWRITE:
+                return self._sum_read_write(conn, header, io, data)
+            if ig == ADSIGRP_SUMUP_ADDDEVNOTE:
+                out = []
+                for note in entries.decode_sum_add_notifications(data, io):
+                    result, handle = self.notifications.add(
+                        conn, header.source_net_id, header.source_port, note
+                    )
+                    out.append(struct.pack("<II", result, handle))
+                return b"".join(out)
+            if ig == ADSIGRP_SUMUP_DELDEVNOTE:
+                handles = entries.decode_sum_handles(data, io)
+                return b"".join(_U32.pack(self.notifications.delete(conn, h)) for h in handles)
+        except PayloadError as exc:
+            raise _Refused(ADSERR_DEVICE_INVALIDDATA) from exc
+        if ig in MEMORY_GROUPS or ig == ADSIGRP_SYM_VALBYHND:
+            # TwinCAT's PLC does not combine a write and a read on plain memory.
+            raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
+        raise _Refused(ADSERR_DEVICE_INVALIDGRP)
+
+    def _sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
+        items = entries.decode_sum_read(data, count)
+        codes: list[bytes] = []
+        blocks: list[bytes] = []
+        for ig, io, length in items:
+            try:
+                block = self._read(conn, ReadRequest(ig, io, length))
+                code = 0
+            except _Refused as exc:
+                block, code = b"", exc.code
+            # Every slot keeps its requested length so clients can walk the answer.
+            codes.append(_U32.pack(code))
+            blocks.append(block[:length].ljust(length, b"\0"))
+        answer = b"".join(codes) + b"".join(blocks)
+        if read_length < len(answer):
+            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+        return answer
+
+    def _sum_read_write(
+        self, conn: Connection, header: AmsHeader, count: int, data: bytes
+    ) -> bytes:
+        items = entries.decode_sum_read_write(data, count)
+        heads: list[bytes] = []
+        blocks: list[bytes] = []
+        for ig, io, read_length, write_data in items:
+            try:
+                block = self._read_write(
+                    conn, header, ReadWriteRequest(ig, io, read_length, write_data)
+                )
+                code = 0
+            except _Refused as exc:
+                block, code = b"", exc.code
+            heads.append(struct.pack("<II", code, len(block)))
+            blocks.append(block)
+        return b"".join(heads) + b"".join(blocks)

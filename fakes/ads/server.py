@@ -1,0 +1,211 @@
+"""The fake ADS target: AMS routing over the TCP transport to the PLC and system ports.
+
+Wire: AMS/TCP on the bound host:port (127.0.0.1 and an ephemeral port by default). A request is
+answered only when it is addressed to this target's AMS NetId (otherwise AMS error 0x7, "target
+machine not found") and to a port that exists (otherwise 0x6): port 851 exists while the system
+service (port 10000) is in RUN. Services run under ``lock``, the same re-entrant lock the clock
+holds while it executes a PLC cycle, so ADS reads and writes happen between cycles and
+notifications are sampled at cycle boundaries (``after_cycle``).
+
+Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
+answer (on the client's own reader thread, never on the clock).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Protocol
+
+import structlog
+
+from fakes.ads.codec import (
+    DEFAULT_MAX_FRAME_BYTES,
+    AmsHeader,
+    AmsPacket,
+    PayloadError,
+    Request,
+    decode_request,
+    encode_error,
+    encode_packet,
+    format_net_id,
+    parse_net_id,
+)
+from fakes.ads.constants import (
+    ADSERR_DEVICE_INVALIDDATA,
+    ADSERR_DEVICE_SRVNOTSUPP,
+    ERR_TARGET_MACHINE_NOT_FOUND,
+    ERR_TARGET_PORT_NOT_FOUND,
+    PORT_PLC,
+    PORT_SYSTEM,
+    STATE_FLAG_RESPONSE,
+    AdsState,
+    Command,
+    filetime_from_unix_ns,
+)
+from fakes.ads.plc_port import PlcPort
+from fakes.ads.system_port import SystemPort
+from fakes.ads.transport import DEFAULT_QUEUE_BYTES, Connection, TcpServer, TransportStats
+from fakes.softplc.tables import PlcImage
+
+log = structlog.get_logger(__name__)
+
+DEFAULT_NET_ID = "5.64.201.1.1.1"
+_SERVED_COMMANDS = frozenset(
+    c for c in Command if c not in (Command.INVALID, Command.DEVICE_NOTIFICATION)
+)
+
+
+class PortService(Protocol):
+    def handle(self, conn: Connection, header: AmsHeader, request: Request) -> bytes: ...
+
+
+@dataclass
+class ServerStats:
+    requests: int = 0
+    refused_net_id: int = 0
+    refused_port: int = 0
+    bad_payloads: int = 0
+
+
+class AdsServer:
+    """An AMS/ADS target serving one ``PlcImage`` on port 851 plus the system service."""
+
+    def __init__(
+        self,
+        image: PlcImage,
+        net_id: str = DEFAULT_NET_ID,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        lock: threading.RLock | None = None,
+        max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
+        queue_bytes: int = DEFAULT_QUEUE_BYTES,
+    ) -> None:
+        self.net_id = parse_net_id(net_id)
+        self.lock = lock if lock is not None else threading.RLock()
+        self.plc = PlcPort(image, self.net_id, PORT_PLC)
+        self.system = SystemPort(PORT_SYSTEM)
+        self.system.on_transition(self._system_changed)
+        self.answer_delay_s = 0.0
+        self.stats = ServerStats()
+        self._extra: dict[int, tuple[PortService, bool]] = {}
+        self._tcp = TcpServer(
+            host, port, self._on_packet, self._on_close, max_frame_bytes, queue_bytes
+        )
+        self._filetime_base_ns: int | None = None
+
+    # --- lifecycle ------------------------------------------------------------------------
+
+    def start(self) -> AdsServer:
+        self._tcp.start()
+        return self
+
+    def stop(self) -> None:
+        self._tcp.stop()
+
+    def __enter__(self) -> AdsServer:
+        return self.start()
+
+    def __exit__(
+        self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self._tcp.address
+
+    @property
+    def net_id_text(self) -> str:
+        return format_net_id(self.net_id)
+
+    @property
+    def transport_stats(self) -> TransportStats:
+        return self._tcp.stats
+
+    def connection_count(self) -> int:
+        return len(self._tcp.connections())
+
+    def add_port(self, port: int, service: PortService, locked: bool = True) -> None:
+        """Serve another AMS port (e.g. the fake-only control port); ``locked`` runs it under
+        the runtime lock."""
+        self._extra[port] = (service, locked)
+
+    # --- cycle hook and faults ------------------------------------------------------------
+
+    @property
+    def plc_running(self) -> bool:
+        """True while the PLC task should execute (system in RUN and PLC application in RUN)."""
+        return self.system.state == AdsState.RUN and self.plc.running
+
+    def after_cycle(self, plc_time_ns: int) -> None:
+        """Sample notifications at a cycle boundary; the caller holds ``lock``."""
+        if self._filetime_base_ns is None:
+            self._filetime_base_ns = time.time_ns() - plc_time_ns
+        if self.system.state != AdsState.RUN:
+            return
+        filetime = filetime_from_unix_ns(self._filetime_base_ns + plc_time_ns)
+        self.plc.notifications.sample(plc_time_ns, filetime)
+
+    def load(self, image: PlcImage) -> None:
+        with self.lock:
+            self.plc.load(image)
+
+    def drop_connections(self) -> int:
+        return self._tcp.drop_all()
+
+    # --- routing --------------------------------------------------------------------------
+
+    def _service(self, port: int) -> tuple[PortService, bool] | None:
+        if port == PORT_SYSTEM:
+            return self.system, True
+        if port == PORT_PLC:
+            return (self.plc, True) if self.system.state == AdsState.RUN else None
+        return self._extra.get(port)
+
+    def _on_packet(self, conn: Connection, packet: AmsPacket) -> bytes | None:
+        header = packet.header
+        if header.state_flags & STATE_FLAG_RESPONSE:
+            return None  # answers from clients (none are expected) are not requests
+        self.stats.requests += 1
+        if self.answer_delay_s > 0:
+            time.sleep(self.answer_delay_s)
+        if header.target_net_id != self.net_id:
+            self.stats.refused_net_id += 1
+            return encode_packet(header.response(0, ERR_TARGET_MACHINE_NOT_FOUND), b"")
+        if header.command == Command.DEVICE_NOTIFICATION:
+            return None
+        found = self._service(header.target_port)
+        if found is None:
+            self.stats.refused_port += 1
+            return encode_packet(header.response(0, ERR_TARGET_PORT_NOT_FOUND), b"")
+        if header.command not in _SERVED_COMMANDS:
+            return encode_packet(header.response(0, ADSERR_DEVICE_SRVNOTSUPP), b"")
+        service, locked = found
+        try:
+            request = decode_request(header.command, packet.data)
+        except PayloadError:
+            self.stats.bad_payloads += 1
+            payload = encode_error(header.command, ADSERR_DEVICE_INVALIDDATA)
+        else:
+            if locked:
+                with self.lock:
+                    payload = service.handle(conn, header, request)
+            else:
+                payload = service.handle(conn, header, request)
+        return encode_packet(header.response(len(payload)), payload)
+
+    def _on_close(self, conn: Connection) -> None:
+        with self.lock:
+            self.plc.drop_connection(conn)
+
+    def _system_changed(self, old: AdsState, new: AdsState) -> None:
+        # Leaving RUN unloads the PLC port: TwinCAT invalidates handles and notifications, and a
+        # restart (RESET) starts the PLC application again.
+        if old == AdsState.RUN and new != AdsState.RUN:
+            self.plc.reset_clients()
+        if new == AdsState.RUN and old != AdsState.RUN:
+            self.plc.state = AdsState.RUN
+        log.info("twincat state", old=old.name, new=new.name)
