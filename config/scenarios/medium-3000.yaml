@@ -1,0 +1,5 @@
+name: medium-3000
+description: workpiece with k_e 3000 N/m, surface at the expected position
+surface_offset_mm: 0.0
+start_height_mm: 100.0
+stiffness_n_per_m: 3000

@@ -1,0 +1,13 @@
+# The simulated cell that "python -m fakes serve" composes: soft PLC + plant + I/O map + clock
+# + ADS server. Names resolve under this file's directory (plants/, scenarios/); paths are
+# relative to it.
+plant: paper-cell               # plants/paper-cell.yaml
+scenario: nominal               # scenarios/nominal.yaml
+plc_project: ../plc/CellCtl/CellPlc/CellPlc.plcproj
+io_map: io/cellctl.yaml         # links of the plant to GVL_IO (like TwinCAT's I/O links)
+ads:                            # the ADS server's section (validated by the service)
+  host: 127.0.0.1
+  port: 48898
+  net_id: 127.0.0.1.1.1
+clock:                          # the service's clock (validated by the service)
+  speed: realtime               # realtime | N (accelerated) | max
