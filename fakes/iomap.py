@@ -1,0 +1,269 @@
+"""The I/O map: links between plant signals and the PLC program's process image, as TwinCAT links.
+
+On the real cell TwinCAT links each ``AT %I*`` / ``AT %Q*`` variable to a channel of an EtherCAT
+drive or of the sensor's input assembly. Here a YAML file (``config/io/*.yaml``) lists the same
+links, ``{plant: axis1.statusword, plc: 'GVL_IO.aAxisIn[1].nStatusword'}``, and the direction
+follows from the plant signal: drive feedback, sensor values and the E-stop chain go to the PLC
+(``%I*`` variables), drive commands come from it (``%Q*`` variables).
+
+Binding resolves every link once, through ``Runtime.accessor(name)``, into plain
+(getter/setter, record, attribute) triples, so a cycle's copy is a short loop of attribute
+accesses. When the runtime exposes its program model, binding also checks what TwinCAT checks
+when linking: the variable is in the process image with the right direction, and its size
+matches the channel's.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from fakes.config import ConfigError, read_yaml
+from fakes.plant import Plant
+from fakes.softplc import model as m
+
+# Plant signal -> (IEC type the channel has, True when it goes to the PLC).
+_FT_CHANNELS = {
+    "fx": "DINT",
+    "fy": "DINT",
+    "fz": "DINT",
+    "tx": "DINT",
+    "ty": "DINT",
+    "tz": "DINT",
+    "status": "UDINT",
+    "sample_counter": "UDINT",
+}
+_AXIS_IN = {  # drive TxPDO -> PLC %I*
+    "statusword": "UINT",
+    "mode_display": "SINT",
+    "position": "DINT",
+    "velocity": "DINT",
+    "error_code": "UINT",
+}
+_AXIS_OUT = {  # PLC %Q* -> drive RxPDO
+    "controlword": "UINT",
+    "mode_of_operation": "SINT",
+    "target_velocity": "DINT",
+}
+_AXIS_RE = re.compile(r"^axis([1-9][0-9]*)\.([a-z_]+)$")
+_PATH_RE = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([^\]]+)\]")
+
+
+class IoMapError(ConfigError):
+    """An I/O link is invalid (unknown signal or variable, wrong direction, size mismatch)."""
+
+
+class AccessorRuntime(Protocol):
+    """What the I/O map needs of the soft PLC runtime."""
+
+    def accessor(self, name: str) -> tuple[Callable[[], Any], Callable[[Any], None]]: ...
+
+
+@dataclass(frozen=True)
+class Link:
+    plant: str  # plant signal, e.g. "axis3.target_velocity"
+    plc: str  # PLC variable path, e.g. "GVL_IO.aAxisOut[3].nTargetVelocity"
+    where: str  # "file: links[7]" for error messages
+
+
+@dataclass(frozen=True)
+class Channel:
+    """A resolved plant signal: the record holding it and the attribute name."""
+
+    record: object
+    attribute: str
+    iec_type: str
+    to_plc: bool
+
+
+def plant_channel(plant: Plant, signal: str) -> Channel:
+    """Resolve a plant signal name to its record and attribute; ValueError if unknown."""
+    if signal == "estop_ok":
+        return Channel(plant.outputs, "estop_ok", "BOOL", True)
+    if signal.startswith("ft."):
+        name = signal[3:]
+        if name in _FT_CHANNELS:
+            return Channel(plant.outputs.ft, name, _FT_CHANNELS[name], True)
+    match = _AXIS_RE.match(signal)
+    if match:
+        axis, name = int(match.group(1)), match.group(2)
+        if 1 <= axis <= len(plant.drives):
+            if name in _AXIS_IN:
+                return Channel(plant.outputs.axes[axis - 1], name, _AXIS_IN[name], True)
+            if name in _AXIS_OUT:
+                return Channel(plant.inputs.axes[axis - 1], name, _AXIS_OUT[name], False)
+    n = len(plant.drives)
+    raise ValueError(
+        f"unknown plant signal {signal!r}; signals: estop_ok, "
+        f"ft.<{'|'.join(_FT_CHANNELS)}>, axis<1..{n}>.<{'|'.join(_AXIS_IN)}> (to the PLC), "
+        f"axis<1..{n}>.<{'|'.join(_AXIS_OUT)}> (from the PLC)"
+    )
+
+
+class IoMap:
+    """A list of links, loaded from YAML or a mapping; ``bind`` makes it executable."""
+
+    def __init__(self, links: list[Link], source: str = "<io map>") -> None:
+        self.links = links
+        self.source = source
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> IoMap:
+        return cls.from_mapping(read_yaml(Path(path)), str(path))
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], source: str = "<io map>") -> IoMap:
+        unknown = set(data) - {"links"}
+        if unknown:
+            raise IoMapError(f"{source}: {sorted(unknown)[0]}: unknown key; allowed: links")
+        raw = data.get("links")
+        if not isinstance(raw, list):
+            raise IoMapError(f"{source}: links: expected a list of {{plant, plc}} mappings")
+        links = []
+        for i, item in enumerate(raw):
+            where = f"{source}: links[{i}]"
+            if not isinstance(item, Mapping) or set(item) != {"plant", "plc"}:
+                raise IoMapError(f"{where}: expected a mapping with exactly 'plant' and 'plc'")
+            if not all(isinstance(item[k], str) for k in ("plant", "plc")):
+                raise IoMapError(f"{where}: 'plant' and 'plc' must be strings")
+            links.append(Link(item["plant"], item["plc"], where))
+        return cls(links, source)
+
+    def bind(self, runtime: AccessorRuntime, plant: Plant) -> BoundIoMap:
+        """Resolve every link against a runtime and a plant; raises IoMapError on a bad link."""
+        model: m.ProgramModel | None = getattr(runtime, "model", None)
+        to_plc: list[tuple[Callable[[Any], None], object, str]] = []
+        to_plant: list[tuple[Callable[[], Any], object, str]] = []
+        seen_vars: dict[str, str] = {}
+        driven: dict[str, str] = {}
+        for link in self.links:
+            try:
+                channel = plant_channel(plant, link.plant)
+            except ValueError as exc:
+                raise IoMapError(f"{link.where}: {exc}") from None
+            key = link.plc.lower()  # ST names are case-insensitive
+            if key in seen_vars:
+                raise IoMapError(f"{link.where}: {link.plc} is already linked ({seen_vars[key]})")
+            seen_vars[key] = link.where
+            if not channel.to_plc:
+                if link.plant in driven:
+                    raise IoMapError(
+                        f"{link.where}: {link.plant} is already driven ({driven[link.plant]})"
+                    )
+                driven[link.plant] = link.where
+            if model is not None:
+                _check_variable(model, link, channel)
+            try:
+                getter, setter = runtime.accessor(link.plc)
+            except (KeyError, ValueError, TypeError) as exc:
+                raise IoMapError(f"{link.where}: no PLC variable {link.plc!r}: {exc}") from None
+            if channel.to_plc:
+                to_plc.append((setter, channel.record, channel.attribute))
+            else:
+                to_plant.append((getter, channel.record, channel.attribute))
+        return BoundIoMap(to_plc, to_plant)
+
+
+class BoundIoMap:
+    """The links of one runtime and one plant, ready to copy each cycle."""
+
+    def __init__(
+        self,
+        to_plc: list[tuple[Callable[[Any], None], object, str]],
+        to_plant: list[tuple[Callable[[], Any], object, str]],
+    ) -> None:
+        self._to_plc = to_plc
+        self._to_plant = to_plant
+
+    @property
+    def link_count(self) -> int:
+        return len(self._to_plc) + len(self._to_plant)
+
+    def plant_to_plc(self) -> None:
+        """Copy plant outputs to the PLC's %I* variables (before the PLC cycle)."""
+        for setter, record, attribute in self._to_plc:
+            setter(getattr(record, attribute))
+
+    def plc_to_plant(self) -> None:
+        """Copy the PLC's %Q* variables to the plant's inputs (after the PLC cycle)."""
+        for getter, record, attribute in self._to_plant:
+            setattr(record, attribute, getter())
+
+
+def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> None:
+    """The variable exists in the process image, in the channel's direction, at its size."""
+    root, _, rest = link.plc.partition(".")
+    var_name, _, _ = rest.replace("[", ".[").partition(".")
+    decls = _container_vars(model, root)
+    if decls is None:
+        raise IoMapError(f"{link.where}: no GVL or PROGRAM {root!r} in the PLC project")
+    decl = next((d for d in decls if d.name.lower() == var_name.lower()), None)
+    if decl is None:
+        raise IoMapError(f"{link.where}: {root} has no variable {var_name!r}")
+    want = "%I" if channel.to_plc else "%Q"
+    if not (decl.location or "").upper().startswith(want):
+        kind = "an input (AT %I*)" if channel.to_plc else "an output (AT %Q*)"
+        raise IoMapError(
+            f"{link.where}: {root}.{decl.name} must be {kind} to link {link.plant}, "
+            f"it is {'AT ' + decl.location if decl.location else 'not in the process image'}"
+        )
+    t = _member_type(model, decl.type, link.plc[len(root) + 1 + len(var_name) :], link)
+    size = _size(t)
+    expected = m.ELEMENTARY[channel.iec_type].size
+    if size < 0:
+        raise IoMapError(
+            f"{link.where}: {link.plc} is {m.type_name(t)}: a channel links to one "
+            f"{channel.iec_type} member, not to a whole structure or array"
+        )
+    if size != expected:
+        raise IoMapError(
+            f"{link.where}: {link.plc} is {m.type_name(t)} ({size} bytes); "
+            f"{link.plant} is {channel.iec_type} ({expected} bytes)"
+        )
+
+
+def _container_vars(model: m.ProgramModel, root: str) -> list[m.VarDecl] | None:
+    for g in model.globals:
+        if g.name.lower() == root.lower():
+            return g.vars
+    for p in model.programs:
+        if p.name.lower() == root.lower():
+            return p.vars
+    return None
+
+
+def _resolve(model: m.ProgramModel, t: m.DataType) -> m.DataType:
+    while True:
+        if isinstance(t, m.AliasType):
+            t = t.target
+        elif isinstance(t, m.StructType | m.PouType) and t.name in model.data_types:
+            return model.data_types[t.name]
+        else:
+            return t
+
+
+def _member_type(model: m.ProgramModel, t: m.DataType, path: str, link: Link) -> m.DataType:
+    for member, _index in _PATH_RE.findall(path):
+        t = _resolve(model, t)
+        if member:
+            members = t.members if isinstance(t, m.StructType) else None
+            found = next((d for d in members or [] if d.name.lower() == member.lower()), None)
+            if found is None:
+                raise IoMapError(f"{link.where}: {link.plc}: no member {member!r}")
+            t = found.type
+        else:
+            if not isinstance(t, m.ArrayType):
+                raise IoMapError(f"{link.where}: {link.plc}: indexing a non-array")
+            t = t.element
+    return _resolve(model, t)
+
+
+def _size(t: m.DataType) -> int:
+    if isinstance(t, m.ElementaryType):
+        return t.size
+    if isinstance(t, m.EnumType):
+        return t.base.size
+    return -1  # a struct or array cannot link to a single channel
