@@ -1,0 +1,195 @@
+"""Contact metrics on synthetic force records with known answers (CONTROL.md definitions)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cellctl import metrics as m
+
+DT_S = 0.001  # 1 kHz, the PLC's sample rate
+F_D_N = 10.0
+
+
+def _time(duration_s: float) -> np.ndarray:
+    return np.arange(round(duration_s / DT_S)) * DT_S
+
+
+def _first_order(t: np.ndarray, t0_s: float, tau_s: float, final_n: float = F_D_N) -> np.ndarray:
+    """0 before t0, then final * (1 - exp(-(t - t0)/tau))."""
+    f = np.where(t >= t0_s, final_n * (1.0 - np.exp(-(t - t0_s) / tau_s)), 0.0)
+    return f.astype(np.float64)
+
+
+def test_contact_time_is_first_sample_above_one_newton() -> None:
+    t = _time(3.0)
+    f = _first_order(t, 0.5, 0.1)
+    # Analytic crossing of 1 N: t0 - tau ln(0.9); the metric reports the first sample after it.
+    crossing_s = 0.5 - 0.1 * math.log(0.9)
+    expected = math.ceil(crossing_s / DT_S) * DT_S
+    assert m.contact_time_s(t, f) == pytest.approx(expected, abs=1e-12)
+
+
+def test_contact_time_counts_from_the_approach_start() -> None:
+    t = _time(3.0) + 100.0  # a record that does not start at 0
+    f = _first_order(t, 100.5, 0.1)
+    got = m.contact_time_s(t, f, start_s=100.2)
+    assert got is not None
+    assert 0.30 < got < 0.32
+
+
+def test_exactly_one_newton_is_not_contact() -> None:
+    t = _time(1.0)
+    f = np.full_like(t, m.CONTACT_FORCE_N)
+    assert m.contact_time_s(t, f) is None
+
+
+def test_never_contacts_gives_none_everywhere() -> None:
+    t = _time(2.0)
+    rng = np.random.default_rng(0)
+    f = rng.normal(0.0, 0.15, t.size)  # free space: sensor noise only
+    got = m.contact_metrics(t, f, F_D_N)
+    assert got == m.ContactMetrics(None, None, None, None, None, None)
+    assert all(v is None for v in got.as_dict().values())
+
+
+def test_peak_is_the_maximum_after_contact_only() -> None:
+    t = _time(3.0)
+    f = _first_order(t, 1.0, 0.05)
+    f[100] = 80.0  # a lone spike is a sample above 1 N: contact starts there, and it is the peak
+    assert m.contact_time_s(t, f) == pytest.approx(0.1)
+    assert m.peak_force_n(t, f) == 80.0
+    g = _first_order(t, 1.0, 0.05)
+    g[1500] = 25.0  # overshoot after contact
+    assert m.peak_force_n(t, g) == 25.0
+
+
+def test_settle_is_the_start_of_the_final_in_band_stretch() -> None:
+    t = _time(4.0)
+    f = _first_order(t, 0.5, 0.05)
+    f[2000] = F_D_N + 1.5  # one excursion out of the band at t = 2.0 s
+    f[2500] = F_D_N - 1.0  # exactly on the band edge: still inside
+    got = m.contact_metrics(t, f, F_D_N)
+    assert got.settle_time_s == pytest.approx(2.001, abs=1e-12)
+    assert got.contact_time_s is not None
+    assert got.settle_after_contact_s == pytest.approx(2.001 - got.contact_time_s, abs=1e-12)
+
+
+def test_never_settles_when_the_last_sample_is_out_of_band() -> None:
+    t = _time(3.0)
+    stall = _first_order(t, 0.5, 0.05, final_n=5.6)  # the paper's group 3: force stalls
+    assert m.settle_time_s(t, stall, F_D_N) is None
+    f = _first_order(t, 0.5, 0.05)
+    f[-1] = 0.0
+    assert m.settle_index(f, F_D_N) is None
+    assert m.contact_metrics(t, f, F_D_N).settle_after_contact_s is None
+
+
+def test_settle_of_an_empty_record_is_none() -> None:
+    assert m.settle_index(np.array([]), F_D_N) is None
+
+
+def test_liftoff_needs_five_milliseconds_below_half_a_newton() -> None:
+    t = _time(3.0)
+    f = _first_order(t, 0.2, 0.02)
+    f[50:80] = 0.0  # before first contact: not a lift-off
+    f[1000:1004] = 0.2  # 4 ms: too short
+    f[1500:1505] = 0.4  # 5 ms: counts
+    f[2000:2020] = 0.0  # 20 ms: counts
+    f[2500:2510] = 0.5  # at the threshold, not below: does not count
+    assert m.liftoff_count(t, f) == 2
+
+
+def test_liftoff_running_to_the_end_of_the_record_counts() -> None:
+    t = _time(2.0)
+    f = _first_order(t, 0.2, 0.02)
+    f[-6:] = 0.0
+    assert m.liftoff_count(t, f) == 1
+    f[-6:] = F_D_N
+    f[-4:] = 0.0
+    assert m.liftoff_count(t, f) == 0
+
+
+def test_no_liftoff_when_force_stays_up() -> None:
+    t = _time(2.0)
+    assert m.liftoff_count(t, _first_order(t, 0.2, 0.02)) == 0
+
+
+def test_sustained_oscillation_threshold_on_the_last_second() -> None:
+    t = _time(4.0)
+    base = _first_order(t, 0.3, 0.05)
+    ringing = base + 1.5 * np.sin(2 * math.pi * 2.3 * t) * (t > 2.5)  # 3 N peak to peak
+    assert m.sustained_oscillation(t, ringing) is True
+    calm = base + 0.9 * np.sin(2 * math.pi * 2.3 * t) * (t > 2.5)  # 1.8 N peak to peak
+    assert m.sustained_oscillation(t, calm) is False
+    decayed = base + 5.0 * np.sin(2 * math.pi * 2.3 * t) * (t < 2.9)  # rang, then stopped
+    assert m.sustained_oscillation(t, decayed) is False
+
+
+def test_sensor_noise_alone_is_not_an_oscillation() -> None:
+    t = _time(3.0)
+    rng = np.random.default_rng(7)
+    f = _first_order(t, 0.3, 0.05) + rng.normal(0.0, 0.15, t.size)  # the plant's sensor noise
+    assert m.sustained_oscillation(t, f) is False
+    assert m.liftoff_count(t, f) == 0
+
+
+def test_oscillation_undefined_when_contact_is_inside_the_last_second() -> None:
+    t = _time(2.0)
+    f = _first_order(t, 1.5, 0.05)
+    assert m.sustained_oscillation(t, f) is None
+    assert m.contact_metrics(t, f, F_D_N).sustained_oscillation is None
+
+
+def test_max_deviation_over_a_segment() -> None:
+    t = _time(3.0)
+    f = np.full_like(t, F_D_N)
+    f[1200] = F_D_N + 1.2
+    f[2500] = F_D_N - 3.0  # outside the segment
+    assert m.max_deviation_n(t, f, F_D_N, 1.0, 2.0) == pytest.approx(1.2)
+    assert m.max_deviation_n(t, f, F_D_N, 5.0, 6.0) is None
+
+
+def test_contact_metrics_ignores_samples_before_the_start() -> None:
+    t = _time(4.0)
+    f = _first_order(t, 1.5, 0.05)
+    f[100:200] = 30.0  # an earlier pass, before this approach started
+    got = m.contact_metrics(t, f, F_D_N, start_s=1.0)
+    assert got.peak_force_n is not None and got.peak_force_n < F_D_N + 1e-9
+    assert got.contact_time_s is not None and 0.5 < got.contact_time_s < 0.52
+    assert got.liftoffs == 0
+
+
+def test_bad_input_is_rejected() -> None:
+    with pytest.raises(ValueError, match="one length"):
+        m.contact_time_s([0.0, 0.001], [1.0])
+    with pytest.raises(ValueError, match="increasing"):
+        m.contact_time_s([0.0, 0.0], [2.0, 2.0])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    shift_s=st.floats(min_value=-50.0, max_value=50.0),
+    t0_s=st.floats(min_value=0.1, max_value=1.0),
+    dip_ms=st.integers(min_value=0, max_value=30),
+)
+def test_metrics_do_not_depend_on_the_clock_origin(
+    shift_s: float, t0_s: float, dip_ms: int
+) -> None:
+    t = _time(3.0)
+    f = _first_order(t, t0_s, 0.03)
+    f[1800 : 1800 + dip_ms] = 0.0
+    a = m.contact_metrics(t, f, F_D_N, start_s=0.0)
+    b = m.contact_metrics(t + shift_s, f, F_D_N, start_s=shift_s)
+    assert a.liftoffs == b.liftoffs == (1 if dip_ms >= 5 else 0)
+    assert a.peak_force_n == b.peak_force_n
+    assert a.contact_time_s is not None and b.contact_time_s is not None
+    assert a.contact_time_s == pytest.approx(b.contact_time_s, abs=1e-6)
+    if a.settle_after_contact_s is None:
+        assert b.settle_after_contact_s is None
+    else:
+        assert b.settle_after_contact_s == pytest.approx(a.settle_after_contact_s, abs=1e-6)
