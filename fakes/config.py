@@ -261,13 +261,17 @@ def _check_range(value: float, where: str, limit_key: str) -> None:
 
 
 def resolve_file(ref: str, kind: str, base_dir: Path) -> Path:
-    """A name (``paper-cell``) means ``<base_dir>/<kind>/<name>.yaml``; else a path."""
+    """A name (``paper-cell``) means ``<dir>/<kind>/<name>.yaml``, looked up in ``base_dir``
+    and then in the repository's ``config/``; anything else is a path relative to ``base_dir``.
+    """
     if "/" not in ref and not ref.endswith((".yaml", ".yml")):
-        path = base_dir / kind / f"{ref}.yaml"
-        if not path.is_file():
-            known = sorted(p.stem for p in (base_dir / kind).glob("*.yaml"))
-            raise ConfigError(f"no {kind[:-1]} named {ref!r} in {base_dir / kind}; known: {known}")
-        return path
+        dirs = list(dict.fromkeys([base_dir / kind, CONFIG_DIR / kind]))
+        for d in dirs:
+            if (d / f"{ref}.yaml").is_file():
+                return d / f"{ref}.yaml"
+        known = sorted({p.stem for d in dirs for p in d.glob("*.yaml")})
+        searched = ", ".join(str(d) for d in dirs)
+        raise ConfigError(f"no {kind[:-1]} named {ref!r} in {searched}; known: {known}")
     path = Path(ref)
     return path if path.is_absolute() else base_dir / path
 

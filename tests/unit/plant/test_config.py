@@ -143,7 +143,7 @@ def test_missing_name_unknown_reference_bad_yaml(tmp_path: Path) -> None:
     write(tmp_path, "scenarios", "s", {"surface_offset_mm": 1.0})
     with pytest.raises(ConfigError, match="missing required key"):
         load_scenario("s", tmp_path)
-    with pytest.raises(ConfigError, match=r"no plant named 'nope'.*known: \[\]"):
+    with pytest.raises(ConfigError, match=r"no plant named 'nope'.*known: \['fast-cell'"):
         load_plant("nope", tmp_path)
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: [unclosed\n", encoding="utf-8")
