@@ -15,6 +15,7 @@ Queueing is ``Connection.send``, which never blocks the clock.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from fakes.ads.codec import (
@@ -40,6 +41,9 @@ CYCLIC_MODES = frozenset({TransMode.SERVERCYCLE, TransMode.SERVERCYCLE2})
 MAX_BATCH_BYTES = 64 * 1024  # flush a batch early rather than build huge frames
 MAX_NOTIFICATION_BYTES = 1024 * 1024  # a larger registered length is refused (0x705)
 _NS_PER_100NS = 100
+
+# (index group, index offset, length) -> the memory (group, offset) to sample; raises ImageError
+Resolver = Callable[[int, int, int], tuple[int, int]]
 
 
 @dataclass
@@ -78,8 +82,15 @@ class NotificationStats:
 class NotificationManager:
     """All notification subscriptions of one AMS port of the fake target."""
 
-    def __init__(self, image: PlcImage, server_net_id: bytes, server_port: int) -> None:
+    def __init__(
+        self,
+        image: PlcImage,
+        server_net_id: bytes,
+        server_port: int,
+        resolve: Resolver | None = None,
+    ) -> None:
         self._image = image
+        self._resolve = resolve
         self._net_id = server_net_id
         self._port = server_port
         self._subs: dict[int, Subscription] = {}
@@ -101,9 +112,13 @@ class NotificationManager:
             return ADSERR_DEVICE_TRANSMODENOTSUPP, 0
         if not 0 < req.length <= MAX_NOTIFICATION_BYTES:
             return ADSERR_DEVICE_INVALIDSIZE, 0
+        group, offset = req.index_group, req.index_offset
         try:
+            if self._resolve is not None:
+                # Symbol handles (0xF005) resolve to memory once, at registration, as in TwinCAT.
+                group, offset = self._resolve(group, offset, req.length)
             # Validates group, offset and size exactly as a read would.
-            self._image.read_bytes(req.index_group, req.index_offset, req.length)
+            self._image.read_bytes(group, offset, req.length)
         except ImageError as exc:
             return exc.ads_error, 0
         handle = next(self._handles)
@@ -113,8 +128,8 @@ class NotificationManager:
             client_net_id,
             client_port,
             self._port,
-            req.index_group,
-            req.index_offset,
+            group,
+            offset,
             req.length,
             req.trans_mode in ON_CHANGE_MODES,
             req.cycle_time_100ns * _NS_PER_100NS,

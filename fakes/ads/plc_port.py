@@ -120,7 +120,7 @@ class PlcPort:
         self.port = port
         self.image = image
         self.state = AdsState.RUN
-        self.notifications = NotificationManager(image, server_net_id, port)
+        self.notifications = NotificationManager(image, server_net_id, port, self._resolve)
         self._handles: dict[int, _Handle] = {}
         self._next_handle = itertools.count(0x3_0000_01)
         self._tables: _Tables | None = None
@@ -179,6 +179,19 @@ class PlcPort:
         if isinstance(request, DeleteNotificationRequest):
             return encode_result(self.notifications.delete(conn, request.handle))
         return encode_error(command, ADSERR_DEVICE_SRVNOTSUPP)
+
+    def _resolve(self, ig: int, io: int, length: int) -> tuple[int, int]:
+        """Memory address behind a notification's (group, offset); symbol handles resolved."""
+        if ig == ADSIGRP_SYM_VALBYHND:
+            entry = self._handles.get(io)
+            if entry is None:
+                raise ImageError(ADSERR_DEVICE_SYMBOLNOTFOUND, f"no symbol handle 0x{io:X}")
+            if length > entry.symbol.size:
+                raise ImageError(ADSERR_DEVICE_INVALIDSIZE, "longer than the symbol")
+            return entry.symbol.index_group, entry.symbol.index_offset
+        if ig not in MEMORY_GROUPS:
+            raise ImageError(ADSERR_DEVICE_INVALIDGRP, f"no notifications on group 0x{ig:X}")
+        return ig, io
 
     # --- tables ---------------------------------------------------------------------------
 
@@ -247,9 +260,9 @@ class PlcPort:
             raise _Refused(exc.ads_error) from exc
 
     def _read_symbol(self, symbol: Symbol, length: int) -> bytes:
-        if length > symbol.size:
-            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
-        return self._image_read(symbol.index_group, symbol.index_offset, length)
+        # A longer buffer gets the symbol's bytes only (pyads reads every STRING into 1 KiB).
+        size = min(length, symbol.size)
+        return self._image_read(symbol.index_group, symbol.index_offset, size)
 
     def _symbol_by_handle(self, handle: int) -> Symbol:
         entry = self._handles.get(handle)

@@ -1,0 +1,144 @@
+"""``python -m fakes``: serve the simulated cell over ADS, or inject faults into a served one.
+
+    python -m fakes serve --config config/sim.yaml [--host H] [--port P] [--net-id N]
+                          [--speed realtime|N|max|stepped] [--project PLCPROJ]
+    python -m fakes inject --port P [--host H] [--net-id N] COMMAND [ARG]
+
+``serve`` prints exactly one line, ``listening HOST:PORT net-id NETID``, once it accepts
+connections (``--port 0`` picks a free port), then runs until SIGINT/SIGTERM. ``--project``
+serves a soft PLC project alone (no plant, no I/O map). ``inject`` sends one control command
+(drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault AXIS, shift-surface MM, estop,
+clear-faults, step N, stats, state) and prints its JSON answer.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any
+
+from fakes.ads.clock import parse_speed
+from fakes.ads.control import ControlClient, ControlError
+from fakes.ads.server import DEFAULT_NET_ID
+
+# command -> name of its single argument (None: takes none)
+INJECT_ARGS: dict[str, str | None] = {
+    "drop": None,
+    "delay": "ms",
+    "freeze-sensor": None,
+    "corrupt-sensor": None,
+    "drive-fault": "axis",
+    "shift-surface": "mm",
+    "estop": None,
+    "clear-faults": None,
+    "step": "cycles",
+    "stats": None,
+    "state": None,
+}
+
+
+class _RuntimeTarget:
+    """A bare soft PLC runtime as a stepped target."""
+
+    def __init__(self, runtime: Any) -> None:
+        self._runtime = runtime
+
+    @property
+    def image(self) -> Any:
+        return self._runtime.image
+
+    def step(self, cycles: int = 1) -> None:
+        self._runtime.run(cycles)
+
+
+def _ads_section(config: Path | None) -> dict[str, Any]:
+    if config is None:
+        return {}
+    from fakes.config import load_sim
+
+    return dict(load_sim(config).ads)
+
+
+def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
+    """(stepped target, object carrying the fault methods)."""
+    if args.project is not None:
+        from fakes.softplc import load_project  # type: ignore[attr-defined]
+
+        return _RuntimeTarget(load_project(args.project)), None
+    if args.config is None:
+        raise SystemExit("serve needs --config config/sim.yaml (or --project PLCPROJ)")
+    from fakes.cell import Cell  # type: ignore[import-not-found]
+
+    cell = Cell.from_config(args.config)
+    return cell, cell
+
+
+def serve(args: argparse.Namespace) -> int:
+    from fakes.serve import CellService
+
+    section = _ads_section(args.config)
+    target, faults = _build_target(args)
+    service = CellService(
+        target,
+        net_id=args.net_id or str(section.get("net_id", DEFAULT_NET_ID)),
+        host=args.host or str(section.get("host", "127.0.0.1")),
+        port=args.port if args.port is not None else int(section.get("port", 0)),
+        speed=parse_speed(args.speed),
+        fault_target=faults,
+    )
+    stop = threading.Event()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    with service:
+        print(service.listening_line(), flush=True)
+        while not stop.wait(0.2):
+            if service.clock.error is not None:
+                print(f"PLC clock stopped: {service.clock.error!r}", file=sys.stderr)
+                return 1
+    return 0
+
+
+def inject(args: argparse.Namespace) -> int:
+    wanted = INJECT_ARGS[args.command]
+    arguments: dict[str, Any] = {}
+    if wanted is not None:
+        if args.arg is None:
+            raise SystemExit(f"inject {args.command} needs {wanted.upper()}")
+        arguments[wanted] = float(args.arg) if wanted in ("ms", "mm") else int(args.arg)
+    net_id = args.net_id or str(_ads_section(args.config).get("net_id", DEFAULT_NET_ID))
+    try:
+        with ControlClient(args.host, args.port, net_id) as client:
+            print(json.dumps(client.call(args.command, **arguments)))
+    except (ControlError, OSError) as exc:
+        print(f"inject {args.command}: {exc}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m fakes", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="action", required=True)
+    p_serve = sub.add_parser("serve", help="serve the simulated cell over ADS")
+    p_serve.add_argument("--config", type=Path, help="config/sim.yaml")
+    p_serve.add_argument("--project", type=Path, help="serve this .plcproj alone (no plant)")
+    p_serve.add_argument("--host", help="bind address (default 127.0.0.1)")
+    p_serve.add_argument("--port", type=int, help="TCP port (0 picks a free one)")
+    p_serve.add_argument("--net-id", help=f"AMS NetId of the target (default {DEFAULT_NET_ID})")
+    p_serve.add_argument("--speed", default="realtime", help="realtime | N | max | stepped")
+    p_inject = sub.add_parser("inject", help="send a fault/control command to a served cell")
+    p_inject.add_argument("--port", type=int, required=True, help="the served cell's TCP port")
+    p_inject.add_argument("--host", default="127.0.0.1")
+    p_inject.add_argument("--net-id", help="the served cell's AMS NetId")
+    p_inject.add_argument("--config", type=Path, help="read the NetId from this sim.yaml")
+    p_inject.add_argument("command", choices=sorted(INJECT_ARGS))
+    p_inject.add_argument("arg", nargs="?")
+    args = parser.parse_args(argv)
+    return serve(args) if args.action == "serve" else inject(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,139 @@
+"""The PLC task clock of the simulated cell: runs one cycle function per PLC period.
+
+Modes (``speed``):
+- real time (1.0): cycle k starts at t0 + k * period on the monotonic wall clock. A cycle that
+  ends after the next start counts as an overrun and the clock catches up by running the late
+  cycles back to back; when it falls more than ``max_catch_up_cycles`` behind it gives up on those
+  cycles (counted in ``skipped_resyncs``) and restarts its schedule from now, as a PLC that lost
+  its time base would.
+- accelerated x N (N > 1, or below 1 for slow motion): the same with the period divided by N.
+- max (``math.inf``): cycles back to back, yielding between them so ADS clients get the lock.
+- stepped (``None``): no thread; tests call ``advance(n)``.
+
+Each cycle runs under ``lock`` (the ADS server's runtime lock). The clock knows nothing of what a
+cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cycle function.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
+
+
+def parse_speed(text: str) -> float | None:
+    """``realtime`` -> 1.0, ``max`` -> inf, ``stepped`` -> None, ``N`` -> N (x real time)."""
+    value = text.strip().lower()
+    if value in ("realtime", "real-time", "rt"):
+        return 1.0
+    if value == "max":
+        return math.inf
+    if value == "stepped":
+        return None
+    speed = float(value.rstrip("x"))
+    if not speed > 0:
+        raise ValueError(f"speed must be positive, got {text!r}")
+    return speed
+
+
+@dataclass
+class ClockStats:
+    cycles: int = 0
+    overruns: int = 0  # cycles that ended after the next cycle's start time
+    skipped_resyncs: int = 0  # times the clock dropped its schedule after falling too far behind
+    max_lateness_ns: int = 0
+
+
+class CycleClock:
+    """Runs ``cycle()`` every period (see the module docstring for the modes)."""
+
+    def __init__(
+        self,
+        cycle: Callable[[], None],
+        lock: threading.RLock,
+        speed: float | None = 1.0,
+        period_ns: int = PERIOD_NS,
+        max_catch_up_cycles: int = 200,
+    ) -> None:
+        self._cycle = cycle
+        self._lock = lock
+        self.speed = speed
+        self.period_ns = period_ns
+        self.max_catch_up_cycles = max_catch_up_cycles
+        self.stats = ClockStats()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.error: BaseException | None = None
+
+    @property
+    def stepped(self) -> bool:
+        return self.speed is None
+
+    def advance(self, cycles: int = 1) -> None:
+        """Run ``cycles`` cycles now, in the caller's thread (stepped mode, or tests)."""
+        for _ in range(cycles):
+            with self._lock:
+                self._cycle()
+            self.stats.cycles += 1
+
+    def start(self) -> None:
+        if self.stepped or self._thread is not None:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="plc-clock", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5.0)
+            self._thread = None
+
+    def _run(self) -> None:
+        try:
+            if self.speed == math.inf:
+                self._run_max()
+            else:
+                assert self.speed is not None
+                self._run_paced(self.speed)
+        except BaseException as exc:  # the service reports a crashed PLC task and stops
+            self.error = exc
+            raise
+
+    def _run_max(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                self._cycle()
+            self.stats.cycles += 1
+            time.sleep(0)  # hand the GIL (and so the lock) to waiting ADS threads
+
+    def _run_paced(self, speed: float) -> None:
+        wall_period_ns = max(1, round(self.period_ns / speed))
+        start_ns = time.monotonic_ns()
+        k = 0
+        while not self._stop.is_set():
+            due_ns = start_ns + k * wall_period_ns
+            now_ns = time.monotonic_ns()
+            if now_ns < due_ns:
+                # Sleep most of the way, then spin briefly: sleep alone overshoots by ~0.1 ms.
+                remaining_ns = due_ns - now_ns
+                if remaining_ns > 300_000:
+                    time.sleep((remaining_ns - 200_000) / 1e9)
+                while time.monotonic_ns() < due_ns:
+                    time.sleep(0)
+            else:
+                lateness_ns = now_ns - due_ns
+                self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
+                if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
+                    self.stats.skipped_resyncs += 1
+                    start_ns, k = now_ns, 0
+            with self._lock:
+                self._cycle()
+            self.stats.cycles += 1
+            k += 1
+            if time.monotonic_ns() > start_ns + k * wall_period_ns:
+                self.stats.overruns += 1

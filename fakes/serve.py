@@ -1,0 +1,172 @@
+"""The simulated cell as a service: a stepped target + PLC clock + ADS server + control port.
+
+``CellService`` owns the threads (clock, ADS transport) and tears them down on ``stop``. The
+target is anything with an ``image`` (``PlcImage``) and ``step(cycles)``: the composed cell
+(``fakes.cell.Cell``: soft PLC + plant + I/O map) or a bare soft PLC runtime. Each clock tick,
+under the runtime lock, runs one PLC cycle (only while TwinCAT and the PLC are in RUN, as a
+stopped PLC task does not execute) and then lets the ADS server sample notifications at the
+cycle boundary.
+
+Control commands (see ``fakes.ads.control``): drop, delay {ms}, step {cycles}, stats, state,
+and the plant faults the target offers (freeze-sensor, corrupt-sensor, drive-fault {axis},
+shift-surface {mm}, estop, clear-faults), each mapped onto the cell method of that name.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import asdict
+from typing import Any, Protocol
+
+from fakes.ads.clock import PERIOD_NS, CycleClock
+from fakes.ads.control import PORT_CONTROL, ControlPort
+from fakes.ads.server import DEFAULT_NET_ID, AdsServer
+from fakes.softplc.tables import PlcImage
+
+DROP_AFTER_ANSWER_S = 0.05  # "drop" closes the sockets just after its own answer went out
+
+# control command -> (cell method, argument name or None)
+PLANT_FAULTS: dict[str, tuple[str, str | None]] = {
+    "freeze-sensor": ("freeze_sensor", None),
+    "corrupt-sensor": ("corrupt_sensor", None),
+    "drive-fault": ("drive_fault", "axis"),
+    "shift-surface": ("shift_surface", "mm"),
+    "estop": ("estop", None),
+    "clear-faults": ("clear_faults", None),
+}
+
+
+class SteppedTarget(Protocol):
+    """What the service runs: a PLC image and a way to execute PLC cycles."""
+
+    @property
+    def image(self) -> PlcImage: ...
+
+    def step(self, cycles: int = 1) -> None: ...
+
+
+class CellService:
+    """Composes target, clock and ADS server; ``start``/``stop`` or use as a context manager."""
+
+    def __init__(
+        self,
+        target: SteppedTarget,
+        net_id: str = DEFAULT_NET_ID,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        speed: float | None = 1.0,
+        period_ns: int = PERIOD_NS,
+        fault_target: object | None = None,
+    ) -> None:
+        self.target = target
+        self.period_ns = period_ns
+        self.server = AdsServer(target.image, net_id=net_id, host=host, port=port)
+        self.clock = CycleClock(self._cycle, self.server.lock, speed=speed, period_ns=period_ns)
+        self.control = ControlPort()
+        self.server.add_port(PORT_CONTROL, self.control, locked=False)
+        self._fault_target = fault_target if fault_target is not None else target
+        self._service_cycles = 0
+        self._register_commands()
+
+    # --- lifecycle ------------------------------------------------------------------------
+
+    def start(self) -> CellService:
+        self.server.start()
+        self.clock.start()
+        return self
+
+    def stop(self) -> None:
+        self.clock.stop()
+        self.server.stop()
+
+    def __enter__(self) -> CellService:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.server.address
+
+    def listening_line(self) -> str:
+        host, port = self.address
+        return f"listening {host}:{port} net-id {self.server.net_id_text}"
+
+    # --- the cycle ------------------------------------------------------------------------
+
+    def _cycle(self) -> None:
+        if self.server.plc_running:
+            self.target.step(1)
+        self._service_cycles += 1
+        # Notification time runs with the service's clock, so subscriptions keep their cadence
+        # (and their stamps advance) even while the PLC application is stopped.
+        self.server.after_cycle(self._service_cycles * self.period_ns)
+
+    def advance(self, cycles: int) -> None:
+        """Run ``cycles`` PLC cycles now (stepped mode)."""
+        self.clock.advance(cycles)
+
+    # --- control commands -----------------------------------------------------------------
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "clock": asdict(self.clock.stats),
+            "server": asdict(self.server.stats),
+            "transport": asdict(self.server.transport_stats),
+            "notifications": asdict(self.server.plc.notifications.stats),
+            "connections": self.server.connection_count(),
+            "service_cycles": self._service_cycles,
+        }
+
+    def _register_commands(self) -> None:
+        register = self.control.register
+        register("drop", self._cmd_drop)
+        register("delay", self._cmd_delay)
+        register("step", self._cmd_step)
+        register("stats", lambda _: self.stats())
+        register("state", self._cmd_state)
+        for name, (method, arg) in PLANT_FAULTS.items():
+            if callable(getattr(self._fault_target, method, None)):
+                register(name, self._fault(method, arg))
+
+    def _cmd_drop(self, _: dict[str, Any]) -> int:
+        count = self.server.connection_count()
+        timer = threading.Timer(DROP_AFTER_ANSWER_S, self.server.drop_connections)
+        timer.daemon = True
+        timer.start()
+        return count
+
+    def _cmd_delay(self, command: dict[str, Any]) -> float:
+        delay_ms = float(command["ms"])
+        if not 0 <= delay_ms <= 60_000:
+            raise ValueError(f"delay must be 0..60000 ms, got {delay_ms}")
+        self.server.answer_delay_s = delay_ms / 1000.0
+        return delay_ms
+
+    def _cmd_step(self, command: dict[str, Any]) -> int:
+        cycles = int(command.get("cycles", 1))
+        if not self.clock.stepped:
+            raise ValueError("step needs the stepped clock (--speed stepped)")
+        if not 0 <= cycles <= 10_000_000:
+            raise ValueError(f"cycles must be 0..10000000, got {cycles}")
+        self.advance(cycles)
+        return self._service_cycles
+
+    def _cmd_state(self, _: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "system": self.server.system.state.name,
+            "plc": self.server.plc.state.name,
+            "cycles": self._service_cycles,
+        }
+
+    def _fault(self, method: str, arg: str | None) -> Callable[[dict[str, Any]], Any]:
+        def run(command: dict[str, Any]) -> Any:
+            func = getattr(self._fault_target, method)
+            with self.server.lock:
+                if arg is None:
+                    return func()
+                return func(float(command[arg]) if arg == "mm" else int(command[arg]))
+
+        return run
