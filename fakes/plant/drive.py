@@ -50,6 +50,9 @@ CW_ENABLE_OPERATION = 1 << 3
 CW_FAULT_RESET = 1 << 7
 
 _INT32_MOD = 1 << 32
+_INT32_MIN = -(1 << 31)
+_INT32_MAX = (1 << 31) - 1
+_VELOCITY_SNAP_M_PER_S = 1e-12  # far below one increment per second (1e-7 m/s)
 
 
 class DriveState(enum.IntEnum):
@@ -82,6 +85,7 @@ _STATE_BITS = {
     | SW_READY_TO_SWITCH_ON,
     DriveState.FAULT: SW_FAULT,
 }
+_TRANSIENT = (DriveState.NOT_READY_TO_SWITCH_ON, DriveState.FAULT_REACTION_ACTIVE)
 _POWERED = (
     DriveState.READY_TO_SWITCH_ON,
     DriveState.SWITCHED_ON,
@@ -152,6 +156,8 @@ class Drive:
         self._fault_pending: int | None = None  # injected fault, active until cleared
         self._fault_reset_prev = False
         self._mode_display = 0
+        self._settled: tuple[int, int, DriveState, bool] | None = None
+        self._status_key: tuple[DriveState, bool, bool, int] | None = None
         self._warning = False
         # Targets waiting in the transport delay, oldest first (m/s).
         self._delay_line: list[float] = [0.0] * params.delay_cycles
@@ -175,11 +181,17 @@ class Drive:
     # ---- one PLC cycle -----------------------------------------------------------------------
     def step(self, dt_s: float) -> None:
         """Advance one PLC cycle: state machine on this cycle's command, then the mechanics."""
-        self._state_machine()
+        cmd = self.command
+        key = (cmd.controlword, cmd.mode_of_operation, self.state, self.power_ok)
+        if key != self._settled:  # the same inputs in a settled state change nothing
+            self._state_machine()
+            stable = self.state is key[2] and self.state not in _TRANSIENT
+            self._settled = key if stable else None
         target = self._servo_target()
-        if self._delay_line:
-            self._delay_line.append(target)
-            target = self._delay_line.pop(0)
+        line = self._delay_line
+        if line:
+            line.append(target)
+            target = line.pop(0)
         self._integrate(target, dt_s)
         self._update_feedback()
 
@@ -225,6 +237,8 @@ class Drive:
             else:
                 x += target_m_per_s * h + (v - v_next) * tau
             v = v_next
+        if abs(v - target_m_per_s) < _VELOCITY_SNAP_M_PER_S:
+            v = target_m_per_s  # settled: later cycles take the steady-state path
         self.position_m = x
         self.velocity_m_per_s = v
         self._check_limits(target_m_per_s)
@@ -296,18 +310,23 @@ class Drive:
     def _update_feedback(self) -> None:
         fb = self.feedback
         s = self.state
-        sw = _STATE_BITS[s] | SW_REMOTE
-        if s in _POWERED and self.power_ok:
-            sw |= SW_VOLTAGE_ENABLED
-        if self._warning:
-            sw |= SW_WARNING
-        if s is DriveState.OPERATION_ENABLED and self._mode_display == MODE_CSV:
-            sw |= SW_FOLLOWS_COMMAND
-        fb.statusword = sw
-        fb.mode_display = self._mode_display
+        status_key = (s, self.power_ok, self._warning, self._mode_display)
+        if status_key != self._status_key:
+            self._status_key = status_key
+            sw = _STATE_BITS[s] | SW_REMOTE
+            if s in _POWERED and self.power_ok:
+                sw |= SW_VOLTAGE_ENABLED
+            if self._warning:
+                sw |= SW_WARNING
+            if s is DriveState.OPERATION_ENABLED and self._mode_display == MODE_CSV:
+                sw |= SW_FOLLOWS_COMMAND
+            fb.statusword = sw
+            fb.mode_display = self._mode_display
         scale = self.params.increments_per_m
-        fb.position = _to_dint(self.position_m * scale)
-        fb.velocity = _to_dint(self.velocity_m_per_s * scale)
+        pos = round(self.position_m * scale)
+        vel = round(self.velocity_m_per_s * scale)
+        fb.position = pos if _INT32_MIN <= pos <= _INT32_MAX else _to_dint(pos)
+        fb.velocity = vel if _INT32_MIN <= vel <= _INT32_MAX else _to_dint(vel)
         fb.error_code = self.error_code
 
 

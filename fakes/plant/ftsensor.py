@@ -93,6 +93,7 @@ class FtSensor:
         self._noise_at = 0
         self._sample_period_s = 1.0 / params.sample_rate_hz
         self._since_sample_s = 0.0
+        self._ranges = (*params.range_force_n, *params.range_torque_nm)
         self.last_force_n: Vec3 = (0.0, 0.0, 0.0)  # last sampled load in N, before counts
         self.last_torque_nm: Vec3 = (0.0, 0.0, 0.0)
 
@@ -159,15 +160,15 @@ class FtSensor:
         )
         self.last_force_n = values[0:3]
         self.last_torque_nm = values[3:6]
-        ranges = (*p.range_force_n, *p.range_torque_nm)
         status = 0
-        clipped = []
-        for value, limit in zip(values, ranges, strict=True):
-            if value > limit:
-                value, status = limit, STATUS_ERROR | STATUS_SATURATION
-            elif value < -limit:
-                value, status = -limit, STATUS_ERROR | STATUS_SATURATION
-            clipped.append(value)
+        clipped: tuple[float, ...] | list[float] = values
+        for value, limit in zip(values, self._ranges, strict=True):
+            if not -limit <= value <= limit:
+                status = STATUS_ERROR | STATUS_SATURATION
+                clipped = [
+                    min(max(v, -lim), lim) for v, lim in zip(values, self._ranges, strict=True)
+                ]
+                break
         r = self.reading
         cpf, cpt = p.counts_per_n, p.counts_per_nm
         r.fx = round(clipped[0] * cpf)
