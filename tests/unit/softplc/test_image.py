@@ -294,3 +294,23 @@ def test_multidimensional_array_is_row_major() -> None:
     sym = image.lookup("GVL.aGrid[2, 1]")
     assert sym.index_offset == 8 and sym.name == "GVL.aGrid[2,1]"
     assert image.read_bytes(IG_PLC_MEMORY, sym.index_offset, 2) == struct.pack("<h", 11)
+
+
+def test_structs_too_big_to_flatten_read_and_write_member_by_member() -> None:
+    from fakes.softplc.image_codec import FlatStructPlan, StructPlan
+
+    big = st("ST_Big", v("b", E["BOOL"]), v("aData", arr(E["INT"], 0, 999)), v("f", E["LREAL"]))
+    gvl = GlobalList("GVL", [v("stBig", big)])
+    m = model([big], [gvl])
+    inst = instances(m)
+    obj: Any = inst["GVL"]
+    obj.stBig.aData[:] = list(range(-500, 500))
+    obj.stBig.f = 0.125
+    image = MemoryImage(m, inst)
+    assert isinstance(image.plans.plan(big), StructPlan)
+    assert not isinstance(image.plans.plan(big), FlatStructPlan)
+    whole = image.read_bytes(IG_PLC_MEMORY, 0, 2016)
+    assert whole[2:4] == struct.pack("<h", -500) and whole[2008:] == struct.pack("<d", 0.125)
+    assert image.read_bytes(IG_PLC_MEMORY, 1001, 7) == whole[1001:1008]
+    image.write_bytes(IG_PLC_MEMORY, 3, b"\x7f\x01\x00")  # high byte of [0], all of [1]
+    assert obj.stBig.aData[:3] == [struct.unpack("<h", whole[2:3] + b"\x7f")[0], 1, -498]
