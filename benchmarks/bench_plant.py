@@ -3,8 +3,10 @@
 Prints one line per case (``case: N steps/s, M us/step, K x real time``) and, with ``--json``,
 one JSON object. Cases: the plant at rest, falling at 20 mm/s, in contact while traversing with
 friction; a single drive; the I/O map's copy of the cell's 33 links against a stand-in runtime;
-and the substep kernel written with plain floats and with numpy 3-vectors (why the plant uses
-floats). One core, no I/O.
+the cell's own overhead per cycle (I/O map + plant + hooks loop, with a PLC program that does
+nothing); the fixture ST project on the soft PLC as a whole cell (when the soft PLC can load
+it); and the substep kernel written with plain floats and with numpy 3-vectors (why the plant
+uses floats). One core, no I/O.
 
     python benchmarks/bench_plant.py [--plant paper-cell] [--seconds 1.0] [--json]
 """
@@ -23,6 +25,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import fakes.softplc
+from fakes.cell import Cell
 from fakes.config import CONFIG_DIR, load_plant, load_scenario, plant_params
 from fakes.iomap import IoMap
 from fakes.plant import Drive, DriveParams, Plant
@@ -31,6 +35,14 @@ from tests.unit.plant.fake_runtime import FakeRuntime
 
 CYCLE_S = 0.001
 INC_PER_M = 10_000_000
+FIXTURE_SIM = Path(__file__).resolve().parent.parent / "tests" / "fixtures" / "cell" / "sim.yaml"
+
+
+class IdleRuntime(FakeRuntime):
+    """The stand-in runtime with an empty program: what remains is the cell's own cost."""
+
+    def run(self, cycles: int = 1) -> None:
+        self.cycle_count += cycles
 
 
 def rate(fn: Callable[[], None], seconds: float) -> float:
@@ -138,6 +150,17 @@ def main() -> None:
         io.plc_to_plant()
 
     results["I/O map copy, both directions (33 links)"] = rate(io_cycle, args.seconds)
+    idle = Cell.from_config(FIXTURE_SIM, runtime=IdleRuntime())
+    results["cell overhead: I/O map + plant + loop (empty program)"] = rate(
+        lambda: idle.step(1), args.seconds
+    )
+    if getattr(fakes.softplc, "load_project", None) is not None:
+        fixture = Cell.from_config(FIXTURE_SIM)
+        results["cell: fixture ST project on the soft PLC + plant"] = rate(
+            lambda: fixture.step(1), args.seconds
+        )
+    else:
+        print("(soft PLC loader not available: the fixture cell case is skipped)")
     results["substep kernel, floats"] = rate(lambda: kernel_floats(1), args.seconds)
     results["substep kernel, numpy 3-vectors"] = rate(lambda: kernel_numpy(1), args.seconds)
 

@@ -168,7 +168,12 @@ class IoMap:
 
 
 class BoundIoMap:
-    """The links of one runtime and one plant, ready to copy each cycle."""
+    """The links of one runtime and one plant, ready to copy each cycle.
+
+    The two copy functions are generated once as straight-line code (one statement per link,
+    records and accessors bound as defaults), which halves the cost of a loop over the links.
+    The attribute names come from the fixed channel tables above, never from the YAML.
+    """
 
     def __init__(
         self,
@@ -177,20 +182,34 @@ class BoundIoMap:
     ) -> None:
         self._to_plc = to_plc
         self._to_plant = to_plant
+        self.plant_to_plc: Callable[[], None] = _compile(
+            "plant_to_plc", [f"a{i}(r{i}.{attr})" for i, (_, _, attr) in enumerate(to_plc)], to_plc
+        )
+        self.plc_to_plant: Callable[[], None] = _compile(
+            "plc_to_plant",
+            [f"r{i}.{attr} = a{i}()" for i, (_, _, attr) in enumerate(to_plant)],
+            to_plant,
+        )
 
     @property
     def link_count(self) -> int:
         return len(self._to_plc) + len(self._to_plant)
 
-    def plant_to_plc(self) -> None:
-        """Copy plant outputs to the PLC's %I* variables (before the PLC cycle)."""
-        for setter, record, attribute in self._to_plc:
-            setter(getattr(record, attribute))
 
-    def plc_to_plant(self) -> None:
-        """Copy the PLC's %Q* variables to the plant's inputs (after the PLC cycle)."""
-        for getter, record, attribute in self._to_plant:
-            setattr(record, attribute, getter())
+def _compile(
+    name: str, lines: list[str], links: list[tuple[Callable[..., Any], object, str]]
+) -> Callable[[], None]:
+    """Generate ``def name(a0=..., r0=..., ...): <lines>`` with the links bound as defaults."""
+    for _, _, attr in links:
+        if not attr.isidentifier():  # pragma: no cover - the channel tables hold identifiers
+            raise ValueError(f"not an attribute name: {attr!r}")
+    params = ", ".join(f"a{i}=_l[{i}][0], r{i}=_l[{i}][1]" for i in range(len(links)))
+    body = "\n".join(f"    {line}" for line in lines) or "    pass"
+    source = f"def {name}({params}):\n{body}\n"
+    namespace: dict[str, Any] = {"_l": links}
+    exec(compile(source, f"<io map {name}>", "exec"), namespace)
+    fn: Callable[[], None] = namespace[name]
+    return fn
 
 
 def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> None:
