@@ -158,6 +158,7 @@ class Drive:
         self._mode_display = 0
         self._settled: tuple[int, int, DriveState, bool] | None = None
         self._status_key: tuple[DriveState, bool, bool, int] | None = None
+        self._reported_position_m = math.nan  # position the feedback was last computed from
         self._warning = False
         # Targets waiting in the transport delay, oldest first (m/s).
         self._delay_line: list[float] = [0.0] * params.delay_cycles
@@ -189,9 +190,19 @@ class Drive:
             self._settled = key if stable else None
         target = self._servo_target()
         line = self._delay_line
-        if line:
+        if len(line) == 1:
+            target, line[0] = line[0], target
+        elif line:
             line.append(target)
             target = line.pop(0)
+        if (
+            target == 0.0
+            and self.velocity_m_per_s == 0.0
+            and self.position_m == self._reported_position_m
+            and self.state is not DriveState.QUICK_STOP_ACTIVE
+            and (self.state, self.power_ok, self._warning, self._mode_display) == self._status_key
+        ):
+            return  # at rest and the feedback already shows this state: nothing changes
         self._integrate(target, dt_s)
         self._update_feedback()
 
@@ -323,6 +334,7 @@ class Drive:
             fb.statusword = sw
             fb.mode_display = self._mode_display
         scale = self.params.increments_per_m
+        self._reported_position_m = self.position_m
         pos = round(self.position_m * scale)
         vel = round(self.velocity_m_per_s * scale)
         fb.position = pos if _INT32_MIN <= pos <= _INT32_MAX else _to_dint(pos)
