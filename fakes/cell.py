@@ -115,6 +115,21 @@ class Cell:
     def remove_hook(self, hook: Hook) -> None:
         self._hooks.remove(hook)
 
+    def plant_state(self) -> dict[str, Any]:
+        """The plant's true state (what no PLC variable shows exactly), for logs and the CLI."""
+        p = self.plant
+        return {
+            "time_s": self.time_s,
+            "position_m": list(p.position_m),
+            "velocity_m_per_s": list(p.velocity_m_per_s),
+            "surface_distance_m": p.surface_distance_m,
+            "normal_force_n": p.normal_force_n,
+            "contact_force_n": list(p.contact_force_n),
+            "drive_states": [d.state.name for d in p.drives],
+            "sensor_fault": p.sensor.fault.value,
+            "estop_ok": p.outputs.estop_ok,
+        }
+
     # ---- PLC passthrough ---------------------------------------------------------------------
     def read(self, name: str) -> Any:
         return self.runtime.read(name)

@@ -99,6 +99,7 @@ class ScenarioFile:
     surface_offset_mm: float = 0.0  # true surface minus expected surface, along the normal
     start_height_mm: float = 100.0  # tool tip start above the expected surface
     stiffness_n_per_m: float | None = None  # None: the plant's k_e
+    surface_normal: tuple[float, float, float] | None = None  # None: the plant's (a tilted part)
     knee: bool | None = None  # None: as the plant; True: Table I knee; False: linear
     friction_mu: float | None = None
     seed: int | None = None  # noise seed
@@ -308,15 +309,18 @@ def plant_params(plant: PlantFile, scenario: ScenarioFile, source: str = "") -> 
                 f"{source}: axes.{a}: position_min_m ({lo}) must be below position_max_m ({hi})"
             )
     surface = plant.surface
+    if scenario.surface_normal is not None:
+        surface = dataclasses.replace(surface, normal=scenario.surface_normal)
     nx, ny, nz = surface.normal
     norm = (nx * nx + ny * ny + nz * nz) ** 0.5
     if norm < 1e-9:
-        raise ConfigError(f"{source}: surface.normal: must not be the zero vector")
+        raise ConfigError(f"{source}: surface normal: must not be the zero vector")
     q1 = (nx / norm, ny / norm, nz / norm)
     expected = surface.point_m
     offset_m = scenario.surface_offset_mm * 1e-3
     start_m = scenario.start_height_mm * 1e-3
     changes: dict[str, Any] = {
+        "normal": q1,
         "point_m": tuple(p + q * offset_m for p, q in zip(expected, q1, strict=True)),
     }
     if scenario.stiffness_n_per_m is not None:

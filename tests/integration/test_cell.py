@@ -46,6 +46,10 @@ def test_drives_enable_and_the_tool_descends_to_contact() -> None:
     assert rt.main.fFz > 5.0
     cell.run_for(0.5)
     assert abs(cell.plant.velocity_m_per_s[2]) < 1e-4
+    state = cell.plant_state()
+    assert state["drive_states"] == ["OPERATION_ENABLED"] * 3
+    assert state["normal_force_n"] == cell.plant.normal_force_n > 5.0
+    assert state["sensor_fault"] == "none"
     depth = -cell.plant.surface_distance_m
     assert cell.plant.normal_force_n == pytest.approx(K_E * depth)
     assert rt.main.fFz == pytest.approx(K_E * depth, abs=0.75)  # noise sigma 0.15 N

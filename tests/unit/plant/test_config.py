@@ -71,6 +71,18 @@ def test_scenario_moves_surface_and_start_along_the_normal() -> None:
     assert soft.surface.stiffness_n_per_m == 1000.0
 
 
+def test_tilted_surface_from_a_scenario() -> None:
+    sim = load_sim(
+        {"plant": "paper-cell", "scenario": {"name": "tilt", "surface_normal": [0, 1, 1]}}
+    )
+    q = 0.5**0.5
+    p = sim.plant_params
+    assert p.surface.normal == pytest.approx((0.0, q, q))
+    assert p.start_position_m == pytest.approx((0.0, 0.1 * q, 0.1 * q))
+    with pytest.raises(ConfigError, match="must not be the zero vector"):
+        load_sim({"scenario": {"name": "flat", "surface_normal": [0, 0, 0]}})
+
+
 def test_inline_plant_and_scenario_in_a_mapping() -> None:
     sim = load_sim(
         {
