@@ -1,0 +1,222 @@
+"""Access to live values by full path (``GVL.var``, ``MAIN.fb.out``, ``MAIN.aBuf[-2]``)."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from typing import Any
+
+from fakes.softplc.f32 import round_f32
+from fakes.softplc.model import (
+    ArrayType,
+    ElementaryKind,
+    ElementaryType,
+    EnumType,
+    PouType,
+    ProgramModel,
+    StringType,
+    StructType,
+    VarSection,
+)
+from fakes.softplc.typesys import unalias, value_range
+
+_PART = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)((?:\s*\[[^\]]*\])*)\s*")
+
+Getter = Callable[[], Any]
+Setter = Callable[[Any], None]
+
+
+def _members(t: Any, model: ProgramModel) -> list[Any]:
+    t = unalias(t)
+    if isinstance(t, StructType):
+        out: list[Any] = []
+        if t.extends:
+            base = model.data_types.get(t.extends) or next(
+                (v for k, v in model.data_types.items() if k.lower() == t.extends.lower()), None
+            )
+            if base is not None:
+                out.extend(_members(base, model))
+        return out + list(t.members)
+    if isinstance(t, PouType):
+        out = []
+        if t.extends:
+            base = next((v for k, v in model.data_types.items() if k.lower() ==
+                         t.extends.lower()), None)  # fmt: skip
+            if base is not None:
+                out.extend(_members(base, model))
+        return out + [v for v in t.vars if v.section not in (VarSection.TEMP, VarSection.STAT)]
+    return []
+
+
+def snapshot(v: Any, t: Any, model: ProgramModel) -> Any:
+    """A plain-Python copy: dicts for structs/FBs, lists for arrays."""
+    t = unalias(t)
+    if isinstance(t, ArrayType):
+        return [snapshot(x, t.element, model) for x in v]
+    if isinstance(t, (StructType, PouType)):
+        if v is None:
+            return None
+        return {m.name: snapshot(getattr(v, m.name), m.type, model) for m in _members(t, model)}
+    if isinstance(v, (bool, int, float, str)) or v is None:
+        return v
+    return repr(v)
+
+
+def check_value(value: Any, t: Any, path: str) -> Any:
+    """``value`` converted to the representation of ``t``, or TypeError/ValueError."""
+    t = unalias(t)
+    if isinstance(t, ElementaryType):
+        if t.name == "BOOL":
+            if not isinstance(value, bool):
+                raise TypeError(f"{path}: BOOL needs True/False, not {value!r}")
+            return value
+        if t.kind is ElementaryKind.FLOAT:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise TypeError(f"{path}: {t.name} needs a number, not {value!r}")
+            return round_f32(float(value)) if t.name == "REAL" else float(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{path}: {t.name} needs an int, not {value!r}")
+        lo, hi = value_range(t) or (0, 0)
+        if not lo <= value <= hi:
+            raise ValueError(f"{path}: {value} is outside {t.name} ({lo}..{hi})")
+        return value
+    if isinstance(t, EnumType):
+        if isinstance(value, str):
+            for k, v in t.values.items():
+                if k.lower() == value.lower():
+                    return v
+            raise ValueError(f"{path}: {value!r} is not a value of {t.name}")
+        return check_value(value, t.base, path)
+    if isinstance(t, StringType):
+        if not isinstance(value, str):
+            raise TypeError(f"{path}: STRING needs a str")
+        if len(value) > t.length:
+            raise ValueError(f"{path}: {len(value)} characters exceed STRING({t.length})")
+        return value
+    raise TypeError(f"{path}: cannot write a {getattr(t, 'name', t)} as a whole here")
+
+
+class Accessors:
+    def __init__(self, model: ProgramModel, instances: dict[str, Any]) -> None:
+        self.model = model
+        self.instances = instances
+        self.roots: dict[str, tuple[Any, Any]] = {}
+        for g in model.globals:
+            self.roots[g.name.lower()] = (instances[g.name], ("gvl", g))
+        for p in model.programs:
+            self.roots[p.name.lower()] = (instances[p.name], p)
+        self.cache: dict[str, tuple[Getter, Setter, Any]] = {}
+
+    def resolve(self, path: str) -> tuple[Getter, Setter, Any]:
+        hit = self.cache.get(path)
+        if hit is not None:
+            return hit
+        parts = path.split(".")
+        root = self.roots.get(parts[0].strip().lower())
+        if root is None or len(parts) < 2:
+            raise KeyError(f"{path}: no GVL or PROGRAM named {parts[0]!r}")
+        obj, desc = root
+        if isinstance(desc, tuple):
+            members = desc[1].vars
+        else:
+            members = _members(desc, self.model)
+        # steps: ("attr", name) or ("idx", flat index); evaluated against live objects
+        steps: list[tuple[str, Any]] = []
+        t: Any = None
+        for n, part in enumerate(parts[1:]):
+            m = _PART.fullmatch(part)
+            if m is None:
+                raise KeyError(f"{path}: cannot parse {part!r}")
+            name, subs = m.group(1), m.group(2)
+            if n > 0:
+                members = _members(t, self.model)
+                if not members:
+                    raise KeyError(f"{path}: {name} is not below a struct or FB")
+            decl = next((v for v in members if v.name.lower() == name.lower()), None)
+            if decl is None:
+                raise KeyError(f"{path}: no member {name}")
+            steps.append(("attr", decl.name))
+            t = decl.type
+            for sub in re.findall(r"\[([^\]]*)\]", subs):
+                at = unalias(t)
+                if not isinstance(at, ArrayType):
+                    raise KeyError(f"{path}: [{sub}] on a non-array")
+                idx = [int(x) for x in sub.split(",")]
+                if len(idx) != len(at.dims):
+                    raise KeyError(f"{path}: {len(idx)} indexes for {len(at.dims)} dimensions")
+                flat = 0
+                for i, (lo, hi) in zip(idx, at.dims, strict=True):
+                    if not lo <= i <= hi:
+                        raise KeyError(f"{path}: index {i} outside {lo}..{hi}")
+                    flat = flat * (hi - lo + 1) + (i - lo)
+                steps.append(("idx", flat))
+                t = at.element
+        getter, setter = _compile_steps(obj, steps, t, path, self.model)
+        self.cache[path] = (getter, setter, t)
+        return getter, setter, t
+
+
+def _compile_steps(root: Any, steps: list[tuple[str, Any]], t: Any, path: str,
+                   model: ProgramModel) -> tuple[Getter, Setter]:  # fmt: skip
+    *head, last = steps
+
+    def parent() -> Any:
+        o = root
+        for kind, key in head:
+            o = getattr(o, key) if kind == "attr" else o[key]
+        return o
+
+    kind, key = last
+    if not head and kind == "attr":
+
+        def getter() -> Any:
+            return getattr(root, key)
+    elif kind == "attr":
+
+        def getter() -> Any:
+            return getattr(parent(), key)
+    else:
+
+        def getter() -> Any:
+            return parent()[key]
+
+    tt = unalias(t)
+
+    def setter(value: Any) -> None:
+        if isinstance(tt, (StructType, PouType)) or isinstance(tt, ArrayType):
+            _assign_aggregate(getter(), tt, value, path, model)
+            return
+        v = check_value(value, tt, path)
+        p = parent()
+        if kind == "attr":
+            setattr(p, key, v)
+        else:
+            p[key] = v
+
+    return getter, setter
+
+
+def _assign_aggregate(target: Any, t: Any, value: Any, path: str, model: ProgramModel) -> None:
+    t = unalias(t)
+    if isinstance(t, ArrayType):
+        if not isinstance(value, (list, tuple)) or len(value) != t.count:
+            raise ValueError(f"{path}: needs a list of {t.count} elements")
+        et = unalias(t.element)
+        if isinstance(et, (StructType, ArrayType, PouType)):
+            for i, v in enumerate(value):
+                _assign_aggregate(target[i], et, v, f"{path}[{i}]", model)
+        else:
+            target[:] = [check_value(v, et, f"{path}[{i}]") for i, v in enumerate(value)]
+        return
+    if not isinstance(value, dict):
+        raise TypeError(f"{path}: a {t.name} needs a dict of members")
+    members = {m.name.lower(): m for m in _members(t, model)}
+    for k, v in value.items():
+        m = members.get(k.lower())
+        if m is None:
+            raise KeyError(f"{path}: no member {k}")
+        mt = unalias(m.type)
+        if isinstance(mt, (StructType, ArrayType, PouType)):
+            _assign_aggregate(getattr(target, m.name), mt, v, f"{path}.{m.name}", model)
+        else:
+            setattr(target, m.name, check_value(v, mt, f"{path}.{m.name}"))

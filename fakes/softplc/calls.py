@@ -1,0 +1,252 @@
+"""Calls: FUNCTIONs, FB instances, PROGRAMs, METHODs, actions and the standard functions."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import blark.transform as tf
+
+from fakes.softplc.builtins import BUILTINS, conversion
+from fakes.softplc.errors import PlcLoadError
+from fakes.softplc.exprs import ExprGen
+from fakes.softplc.model import PouKind, PouType, VarSection
+from fakes.softplc.pous import CallableInfo, PouInfo
+from fakes.softplc.typesys import Ex, is_aggregate, unalias
+
+if TYPE_CHECKING:
+    from fakes.softplc.compiler import ProjectCompiler
+
+
+def _pname(p: Any) -> str | None:
+    return str(p.name.name) if p.name is not None else None
+
+
+class Calls:
+    def __init__(self, pc: ProjectCompiler) -> None:
+        self.pc = pc
+
+    # -- resolution ----------------------------------------------------------------------------
+    def callee(self, g: ExprGen, node: Any) -> Ex:
+        name_node = node.name
+        if isinstance(name_node, tf.SimpleVariable) and not name_node.dereferenced:
+            key = str(name_node.name).upper()
+            if g.ctx.locals.get(key.lower()) is None and (
+                g.ctx.owner is None or g.ctx.owner.find_var(key) is None
+            ):
+                if key in BUILTINS or conversion(key) is not None:
+                    if self.pc.user_function(key) is None:
+                        return Ex(key, None, kind="builtin")
+        if isinstance(name_node, tf.SimpleVariable) and name_node.dereferenced:
+            if str(name_node.name).upper() == "SUPER":
+                ex = g.name("SUPER", name_node)
+                return Ex("self", ex.type, kind="super_body", extra=ex.extra)
+        return g._expr(name_node)
+
+    def call_expr(self, g: ExprGen, node: Any) -> Ex:
+        c = self.callee(g, node)
+        if c.kind == "builtin":
+            args = [self._positional(g, p, node) for p in node.parameters]
+            return self._builtin(g, c.code, args, node)
+        if c.kind == "pou" and c.extra["pou"].kind is PouKind.FUNCTION:
+            fn = c.extra["pou"].func
+            return self.invoke(g, fn, None, node)
+        if c.kind == "method":
+            return self.invoke(g, c.extra["callable"], c.extra, node)
+        if c.kind in ("pou", "place", "value", "super_body"):
+            raise g.err(node, f"{node.name} is called inside an expression",
+                        "call function blocks and programs as statements")  # fmt: skip
+        raise g.err(node, f"{node.name} is not callable", "")
+
+    def call_stmt(self, g: ExprGen, node: Any) -> list[str]:
+        c = self.callee(g, node)
+        if c.kind == "builtin" or (c.kind == "pou" and c.extra["pou"].kind is PouKind.FUNCTION):
+            ex = self.call_expr(g, node)
+            return [ex.code]
+        if c.kind == "method":
+            ex = self.invoke(g, c.extra["callable"], c.extra, node, statement=True)
+            return [ex.code]
+        if c.kind == "super_body":
+            base: PouInfo = c.extra["pou"]
+            if node.parameters:
+                raise g.err(node, "SUPER^() with arguments", "set the inputs before the call")
+            return [f"{base.pyname}._body(self)"]
+        if c.kind == "pou" and c.extra["pou"].kind is PouKind.PROGRAM:
+            info = c.extra["pou"]
+            return self.fb_call(g, f"P_{info.name}", info, node)
+        t = unalias(c.type)
+        if isinstance(t, PouType) and t.kind is PouKind.FUNCTION_BLOCK and c.kind in (
+            "place",
+            "value",
+        ):
+            return self.fb_call(g, c.code, self.pc.pous[t.name.lower()], node)
+        raise g.err(node, f"{node.name} is not callable", "")
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _positional(self, g: ExprGen, p: Any, node: Any) -> Ex:
+        if not isinstance(p, tf.InputParameterAssignment) or p.name is not None:
+            raise g.err(node, f"named argument in a call of {node.name}",
+                        "standard functions take positional arguments")  # fmt: skip
+        return g.expr(p.value)
+
+    def _builtin(self, g: ExprGen, name: str, args: list[Ex], node: Any) -> Ex:
+        conv = conversion(name)
+        if conv is not None:
+            if len(args) != 1:
+                raise g.err(node, f"{name} takes one argument, got {len(args)}", "")
+            return conv(g, args[0], node)
+        return BUILTINS[name](g, args, node)  # type: ignore[no-any-return]
+
+    def _bind(
+        self, g: ExprGen, ci: CallableInfo, params: list[Any], node: Any
+    ) -> tuple[list[str], list[str], list[tuple[int, Ex]]]:
+        """(argument codes, output store templates by result index, in-out places)."""
+        formal = [
+            d
+            for d in ci.items
+            if d.var.section in (VarSection.INPUT, VarSection.IN_OUT, VarSection.OUTPUT)
+        ]
+        given: dict[str, Any] = {}
+        outs: dict[str, Any] = {}
+        for i, p in enumerate(params):
+            pname = _pname(p)
+            if isinstance(p, tf.OutputParameterAssignment):
+                if p.inverted:
+                    raise g.err(node, "inverted output binding =>NOT", "invert in a statement")
+                outs[pname.lower()] = p.value  # type: ignore[union-attr]
+                continue
+            if pname is None:
+                if i >= len(formal):
+                    raise g.err(node, f"too many arguments for {ci.name} ({len(params)})", "")
+                d = formal[i]
+                if d.var.section is VarSection.OUTPUT:
+                    outs[d.var.name.lower()] = p.value
+                    continue
+                given[d.var.name.lower()] = p.value
+            else:
+                given[pname.lower()] = p.value
+        names = {d.var.name.lower(): d for d in formal}
+        for k in list(given) + list(outs):
+            if k not in names:
+                raise g.err(node, f"{ci.name} has no parameter {k}", "check the declaration")
+        args: list[str] = []
+        inouts: list[tuple[int, Ex]] = []
+        stores: list[str] = []
+        for d in ci.inputs:
+            v = given.get(d.var.name.lower())
+            if v is None:
+                args.append(self.pc.init_code(d, g))
+            else:
+                args.append(g.coerce(g.expr(v), d.var.type, node, f"input {d.var.name}"))
+        result_index = 1
+        for d in ci.outputs:
+            target = outs.get(d.var.name.lower())
+            if target is not None:
+                place = g.expr(target)
+                stores.append(self._store_tmpl(g, place, d.var.type, node, d.var.name))
+            else:
+                stores.append("")
+            result_index += 1
+        for d in ci.in_outs:
+            v = given.get(d.var.name.lower())
+            if v is None:
+                raise g.err(node, f"VAR_IN_OUT {d.var.name} of {ci.name} must be given", "")
+            place = g.expr(v)
+            if place.store is None and not is_aggregate(place.type):
+                raise g.err(node, f"VAR_IN_OUT {d.var.name} needs a variable", "")
+            args.append(g.coerce(place, d.var.type, node, f"in-out {d.var.name}"))
+            inouts.append((result_index, place))
+            result_index += 1
+        return args, stores, inouts
+
+    def _store_tmpl(self, g: ExprGen, place: Ex, t: Any, node: Any, what: str) -> str:
+        if place.store is None:
+            raise g.err(node, f"output {what} is bound to something that is not a variable", "")
+        return self.pc.stmts_assign_tmpl(g, place, t, node)
+
+    def invoke(
+        self,
+        g: ExprGen,
+        ci: CallableInfo,
+        target: dict[str, Any] | None,
+        node: Any,
+        statement: bool = False,
+    ) -> Ex:
+        args, stores, inouts = self._bind(g, ci, node.parameters, node)
+        if target is None:
+            fcode = ci.pyname
+        elif "super" in target:
+            fcode = f"{target['super'].pyname}.{ci.pyname}"
+            args.insert(0, "self")
+        else:
+            fcode = f"{target['obj']}.{ci.pyname}"
+        call = f"{fcode}({', '.join(args)})"
+        if not ci.returns_tuple:
+            if statement or ci.ret_type is None:
+                return Ex(call, ci.ret_type, exact=False)
+            return Ex(call, ci.ret_type, exact=True)
+        tmp = g.ctx.new_tmp("r")
+        g.ctx.pre.append(f"{tmp} = {call}")
+        for i, st in enumerate(stores):
+            if st:
+                g.ctx.pre.append(st.format(f"{tmp}[{i + 1}]"))
+        for idx, place in inouts:
+            if not is_aggregate(place.type) and place.store is not None:
+                g.ctx.pre.append(place.store.format(f"{tmp}[{idx}]"))
+        return Ex(f"{tmp}[0]", ci.ret_type)
+
+    def fb_call(self, g: ExprGen, inst: str, info: PouInfo, node: Any) -> list[str]:
+        lines: list[str] = []
+        f = g.ctx.new_tmp("f")
+        lines.append(f"{f} = {inst}")
+        post: list[str] = []
+        for p in node.parameters:
+            pname = _pname(p)
+            if pname is None:
+                raise g.err(node, f"positional argument in a call of {node.name}",
+                            "function block calls name their inputs (IN := x)")  # fmt: skip
+            found = info.find_var(pname)
+            if found is None:
+                raise g.err(node, f"{info.name} has no input or output {pname}", "")
+            d, _ = found
+            sec = d.var.section
+            if isinstance(p, tf.OutputParameterAssignment):
+                if sec is not VarSection.OUTPUT:
+                    raise g.err(node, f"{pname} is not a VAR_OUTPUT of {info.name}", "")
+                if p.value is None:
+                    continue
+                place = g.expr(p.value)
+                src = Ex(f"{f}.{d.var.name}", d.var.type)
+                post.append(self._store_tmpl(g, place, d.var.type, node, pname).format(src.code))
+                continue
+            if sec is VarSection.IN_OUT:
+                place = g.expr(p.value)
+                lines.extend(g.ctx.pre)
+                g.ctx.pre.clear()
+                if is_aggregate(place.type):
+                    lines.append(f"{f}.{d.var.name} = {g.coerce(place, d.var.type, node, pname)}")
+                else:
+                    if place.store is None:
+                        raise g.err(node, f"VAR_IN_OUT {pname} needs a variable", "")
+                    lines.append(f"{f}.{d.var.name} = {g.coerce(place, d.var.type, node, pname)}")
+                    post.append(place.store.format(f"{f}.{d.var.name}"))
+                continue
+            if sec is not VarSection.INPUT:
+                raise g.err(node, f"{pname} is not a VAR_INPUT of {info.name}",
+                            "only inputs can be set in a call")  # fmt: skip
+            val = g.expr(p.value)
+            code = g.coerce(val, d.var.type, node, f"input {pname}")
+            lines.extend(g.ctx.pre)
+            g.ctx.pre.clear()
+            if is_aggregate(d.var.type):
+                lines.append(f"_deep_set({f}.{d.var.name}, {code})")
+            else:
+                lines.append(f"{f}.{d.var.name} = {code}")
+        for d in info.all_items():
+            if d.var.section is VarSection.IN_OUT and not any(
+                (_pname(p) or "").lower() == d.var.name.lower() for p in node.parameters
+            ):
+                raise PlcLoadError(g.loc(node), f"VAR_IN_OUT {d.var.name} of {info.name} "
+                                   "must be given in every call", "")  # fmt: skip
+        lines.append(f"{f}._body()")
+        lines.extend(post)
+        return lines

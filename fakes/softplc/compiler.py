@@ -1,0 +1,527 @@
+"""The project compiler: declarations -> ProgramModel, then the whole project -> one Python module.
+
+Phases: (1) register every type and POU name, (2) resolve declarations (struct members, enum
+values, variables, inheritance, methods, properties), giving the ``ProgramModel``, (3) generate
+Python source for every struct, function block, program, function and global list (``codegen``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import blark.transform as tf
+
+from fakes.softplc.calls import Calls
+from fakes.softplc.declarations import (
+    DeclItem,
+    NotConstant,
+    TypeTable,
+    block_section,
+    build_vars,
+    const_eval,
+    loc_of,
+    pack_mode,
+    pou_vars,
+    struct_or_fb_attrs,
+)
+from fakes.softplc.errors import PlcLoadError
+from fakes.softplc.exprs import ExprGen
+from fakes.softplc.model import (
+    AliasType,
+    ArrayType,
+    DataType,
+    ElementaryType,
+    EnumType,
+    GlobalList,
+    PouKind,
+    PouType,
+    ProgramModel,
+    SourceLocation,
+    StructType,
+    TaskConfig,
+    VarSection,
+)
+from fakes.softplc.pous import CallableInfo, GvlInfo, PouInfo, PropInfo
+from fakes.softplc.project import SourceUnit
+from fakes.softplc.typesys import NOCONST, INT, Ex, coerce, derives_from, unalias
+
+_KIND = {
+    tf.FunctionBlock: PouKind.FUNCTION_BLOCK,
+    tf.Program: PouKind.PROGRAM,
+    tf.Function: PouKind.FUNCTION,
+    tf.Interface: PouKind.INTERFACE,
+}
+
+
+class ProjectCompiler:
+    def __init__(
+        self, name: str, units: list[SourceUnit], tasks: list[TaskConfig], libs: dict[str, Any]
+    ) -> None:
+        self.name = name
+        self.units = units
+        self.tasks = tasks
+        self.libs = libs  # lower library name -> Library
+        self.types = TypeTable(set(libs))
+        self.types.const_lookup = self._const_lookup
+        self.pous: dict[str, PouInfo] = {}
+        self.gvls: dict[str, GvlInfo] = {}
+        self.global_vars: dict[str, list[tuple[GvlInfo, DeclItem]]] = {}
+        self.enum_values: dict[str, list[tuple[EnumType, int]]] = {}
+        self.local_consts: dict[str, DeclItem] = {}
+        self._const_cache: dict[int, Any] = {}
+        self._const_busy: set[int] = set()
+        self.struct_units: dict[str, tuple[StructType, SourceUnit, Any]] = {}
+        self.calls = Calls(self)
+        self.layouts: Any = None
+
+    # ==== phase 1 + 2: declarations =============================================================
+    def build_model(self) -> ProgramModel:
+        for u in self.units:
+            self._register(u)
+        for u in self.units:
+            if isinstance(u.decl, tf.DataTypeDeclaration):
+                self._fill_type(u)
+        for u in self.units:
+            if u.decl == "GVL":
+                self._build_gvl(u)
+        for u in self.units:
+            if type(u.decl) in _KIND:
+                self._build_pou(u)
+        for info in self.pous.values():
+            self._link_base(info)
+        data_types: dict[str, DataType] = {}
+        for key, t in self.types.types.items():
+            if isinstance(t, (StructType, EnumType, AliasType, PouType)):
+                data_types[getattr(t, "name", key)] = t
+        programs = [p.model for p in self.pous.values() if p.kind is PouKind.PROGRAM and p.model]
+        self.model = ProgramModel(
+            name=self.name,
+            data_types=data_types,
+            globals=[g.model for g in self.gvls.values()],
+            programs=programs,  # type: ignore[arg-type]
+            tasks=self.tasks,
+        )
+        return self.model
+
+    def _register(self, u: SourceUnit) -> None:
+        d = u.decl
+        if isinstance(d, tf.DataTypeDeclaration):
+            decl = d.declaration
+            loc = loc_of(u.file, decl)
+            attrs = struct_or_fb_attrs(d, u.comments)
+            name = str(decl.name)
+            if isinstance(decl, (tf.StructureTypeDeclaration, tf.UnionTypeDeclaration)):
+                st = StructType(name, [], attributes=attrs, location=loc,
+                                pack_mode=pack_mode(attrs),
+                                is_union=isinstance(decl, tf.UnionTypeDeclaration))  # fmt: skip
+                if decl.extends is not None:
+                    st.extends = str(decl.extends.interfaces[0])
+                self.types.add(name, st, loc)
+            elif isinstance(decl, tf.EnumeratedTypeDeclaration):
+                from fakes.softplc.model import ELEMENTARY
+
+                et = EnumType(name, ELEMENTARY["INT"], {}, attributes=attrs, location=loc)
+                self.types.add(name, et, loc)
+            else:
+                self.types.add(name, AliasType(name, INT, attributes=attrs, location=loc), loc)
+            return
+        kind = _KIND.get(type(d))
+        if kind is None:
+            return
+        name = str(d.name)
+        loc = loc_of(u.file, d)
+        attrs = struct_or_fb_attrs(d, u.comments)
+        info = PouInfo(name, kind, u.file, loc, [], getattr(d, "body", None) or u.body,
+                       library=u.library, attributes=attrs)  # fmt: skip
+        if u.body is not None:
+            info.body = u.body
+        if name.lower() in self.pous:
+            raise PlcLoadError(loc, f"{kind.value} {name} is declared twice", "rename one")
+        self.pous[name.lower()] = info
+        info.pyname = ("F_" if kind is PouKind.FUNCTION else "C_") + name
+        if kind is not PouKind.FUNCTION:
+            pt = PouType(name, kind, [], attributes=attrs, location=loc,
+                         pack_mode=pack_mode(attrs))  # fmt: skip
+            ext = getattr(d, "extends", None)
+            if ext is not None and kind is not PouKind.INTERFACE:
+                pt.extends = str(ext.interfaces[0])
+            impl = getattr(d, "implements", None)
+            if impl is not None:
+                pt.implements = [str(i) for i in impl.interfaces]
+            if kind is PouKind.INTERFACE and ext is not None:
+                pt.implements = [str(i) for i in ext.interfaces]
+            info.model = pt
+            info.interfaces = list(pt.implements)
+            self.types.add(name, pt, loc)
+        lib = self.libs.get((u.library or "").lower())
+        if lib is not None:
+            impl_fn = lib.impl_for(name)
+            if impl_fn is not None:
+                info.impl = impl_fn
+                info.impl_ctx = lib.wants_context(name)
+
+    def _fill_type(self, u: SourceUnit) -> None:
+        decl = u.decl.declaration
+        t = self.types.types[str(decl.name).lower()]
+        loc = loc_of(u.file, decl)
+        if isinstance(t, StructType):
+            items: list[Any] = []
+            for el in decl.declarations:
+                if isinstance(el, tf.UnionElementDeclaration):
+                    raise PlcLoadError(loc, "UNION members", "not supported")
+                items.append(el)
+            decls = build_vars(items, VarSection.LOCAL, False, self.types, u.file, u.comments)
+            t.members = [d.var for d in decls]
+            self.struct_units[t.name.lower()] = (t, u, decls)
+            if t.extends and not isinstance(self.types.types.get(t.extends.lower()), StructType):
+                raise PlcLoadError(loc, f"{t.name} EXTENDS {t.extends}, not a STRUCT", "")
+        elif isinstance(t, EnumType):
+            spec = decl.init.spec
+            if spec.type_name is not None:
+                base = self.types.named(str(spec.type_name), loc)
+                if not isinstance(base, ElementaryType) or base.kind.value not in (
+                    "signed",
+                    "unsigned",
+                ):
+                    raise PlcLoadError(loc, f"enum base type {spec.type_name}", "use an integer")
+                t.base = base
+            nxt = 0
+            for ev in spec.values or []:
+                if ev.value is not None:
+                    nxt = self.types.const_int(ev.value, loc)
+                t.values[str(ev.name)] = nxt
+                self.enum_values.setdefault(str(ev.name).lower(), []).append((t, nxt))
+                nxt += 1
+            if decl.init.value is not None:
+                t.attributes.setdefault("__init", str(decl.init.value.name))
+        elif isinstance(t, AliasType):
+            if isinstance(decl, tf.SimpleTypeDeclaration):
+                t.target = self.types.spec(decl.init, loc)  # type: ignore[assignment]
+            elif isinstance(decl, tf.ArrayTypeDeclaration):
+                t.target = self.types.spec(decl.init, loc)  # type: ignore[assignment]
+            elif isinstance(decl, tf.StringTypeDeclaration):
+                t.target = self.types.spec(decl.string_type, loc)  # type: ignore[assignment]
+            elif isinstance(decl, tf.SubrangeTypeDeclaration):
+                t.target = self.types.spec(decl.init, loc)  # type: ignore[assignment]
+            else:
+                raise PlcLoadError(loc, f"type declaration {type(decl).__name__}", "")
+
+    def _build_gvl(self, u: SourceUnit) -> None:
+        items: list[DeclItem] = []
+        attrs: dict[str, str] = {}
+        for block in u.gvl_blocks:
+            attrs.update(struct_or_fb_attrs(block, u.comments))
+        for block in u.gvl_blocks:
+            section, constant = block_section(block)
+            items.extend(build_vars(block.items, section, constant, self.types, u.file,
+                                    u.comments))  # fmt: skip
+        loc = loc_of(u.file, u.gvl_blocks[0]) if u.gvl_blocks else SourceLocation(u.file, 0)
+        model = GlobalList(u.name, [d.var for d in items], "qualified_only" in attrs, attrs, loc)
+        info = GvlInfo(u.name, u.file, items, model, pyname=f"G_{u.name}")
+        if u.name.lower() in self.gvls:
+            raise PlcLoadError(loc, f"global variable list {u.name} is declared twice", "")
+        self.gvls[u.name.lower()] = info
+        for d in items:
+            self.global_vars.setdefault(d.var.name.lower(), []).append((info, d))
+
+    def _decl_blocks(self, decls: list[Any], file: str, comments: dict[int, list[str]]) -> Any:
+        consts = [b for b in decls or [] if block_section(b)[1]]
+        saved = dict(self.local_consts)
+        for d in pou_vars(consts, self.types, file, comments):
+            self.local_consts[d.var.name.lower()] = d
+        try:
+            return pou_vars(decls, self.types, file, comments)
+        finally:
+            self.local_consts = saved
+
+    def _build_pou(self, u: SourceUnit) -> None:
+        d = u.decl
+        info = self.pous[str(d.name).lower()]
+        info.items = self._decl_blocks(d.declarations, u.file, u.comments)
+        for it in info.items:
+            if it.var.section is VarSection.INST:
+                raise PlcLoadError(it.var.source, "VAR_INST", "declare the variable in the FB")
+        if info.kind is PouKind.FUNCTION:
+            ret = self.types.spec(d.return_type, info.loc) if d.return_type is not None else None
+            fn = CallableInfo(info.name, u.file, info.loc, info.items, info.body, ret,
+                              pyname=info.pyname, impl=info.impl, impl_ctx=info.impl_ctx)  # fmt: skip
+            info.func = fn
+            return
+        assert info.model is not None
+        info.model.vars = [it.var for it in info.items]
+        lib = self.libs.get((u.library or "").lower())
+        for mdecl, mbody in u.methods:
+            mname = str(mdecl.name)
+            loc = loc_of(u.file, mdecl)
+            items = self._decl_blocks(mdecl.declarations, u.file, u.comments)
+            ret = (
+                self.types.spec(mdecl.return_type, loc) if mdecl.return_type is not None else None
+            )
+            ci = CallableInfo(mname, u.file, loc, items, mbody, ret,
+                              pyname=f"_m_{mname.lower()}", owner=info, kind="method")  # fmt: skip
+            if lib is not None:
+                impl = lib.functions.get(f"{info.name}.{mname}".lower())
+                if impl is not None:
+                    ci.impl = impl
+                    ci.impl_ctx = lib.wants_context(f"{info.name}.{mname}")
+            info.methods[mname.lower()] = ci
+            info.model.methods.append(mname)
+        for pu in u.properties:
+            loc = pu.location or info.loc
+            ptype = self.types.spec(pu.decl.return_type, loc)
+            getter = setter = None
+            if pu.get_body is not None or pu.get_decl is not None:
+                items = self._decl_blocks(
+                    pu.get_decl.declarations if pu.get_decl else [], u.file, u.comments
+                )
+                getter = CallableInfo(pu.name, u.file, loc, items, pu.get_body, ptype,
+                                      pyname=f"_pg_{pu.name.lower()}", owner=info,
+                                      kind="get")  # fmt: skip
+            if pu.set_body is not None or pu.set_decl is not None:
+                items = self._decl_blocks(
+                    pu.set_decl.declarations if pu.set_decl else [], u.file, u.comments
+                )
+                setter = CallableInfo(pu.name, u.file, loc, items, pu.set_body, None,
+                                      pyname=f"_ps_{pu.name.lower()}", owner=info,
+                                      kind="set")  # fmt: skip
+            info.props[pu.name.lower()] = PropInfo(pu.name, ptype, getter, setter, info)
+            info.model.properties.append(pu.name)
+        for aname, abody, aloc in u.actions:
+            info.actions[aname.lower()] = CallableInfo(
+                aname, u.file, aloc, [], abody, None, pyname=f"_a_{aname.lower()}",
+                owner=info, kind="action",
+            )  # fmt: skip
+
+    def _link_base(self, info: PouInfo) -> None:
+        if info.model is None or not info.model.extends:
+            return
+        base = self.pous.get(info.model.extends.lower())
+        if base is None or base.kind is not PouKind.FUNCTION_BLOCK:
+            raise PlcLoadError(info.loc, f"{info.name} EXTENDS {info.model.extends}, "
+                               "which is not a FUNCTION_BLOCK", "")  # fmt: skip
+        info.base = base
+        info.model.extends = base.name
+        depth = 0
+        cur: PouInfo | None = base
+        while cur is not None:
+            if cur is info or depth > 32:
+                raise PlcLoadError(info.loc, f"{info.name} inherits from itself", "")
+            cur = cur.base if cur.base else (
+                self.pous.get(cur.model.extends.lower()) if cur.model and cur.model.extends
+                else None)  # fmt: skip
+            depth += 1
+
+    # ==== constants ==============================================================================
+    def const_of(self, d: DeclItem) -> Any:
+        if not d.var.constant or d.init_node is None:
+            return NOCONST if d.init_node is not None or not d.var.constant else self._default(d)
+        key = id(d)
+        if key in self._const_cache:
+            return self._const_cache[key]
+        if key in self._const_busy:
+            raise PlcLoadError(d.var.source, f"constant {d.var.name} depends on itself", "")
+        self._const_busy.add(key)
+        try:
+            try:
+                v = const_eval(d.init_node, self._const_lookup)
+            except (NotConstant, PlcLoadError, TypeError):
+                v = NOCONST
+            if v is not NOCONST:
+                v = self._const_convert(v, d)
+        finally:
+            self._const_busy.discard(key)
+        self._const_cache[key] = v
+        if v is not NOCONST and not isinstance(v, (list, dict)):
+            d.var.initial = v
+        return v
+
+    def _default(self, d: DeclItem) -> Any:
+        t = unalias(d.var.type)
+        if isinstance(t, ElementaryType):
+            return False if t.name == "BOOL" else (0.0 if t.kind.value == "float" else 0)
+        return NOCONST
+
+    def _const_convert(self, v: Any, d: DeclItem) -> Any:
+        from fakes.softplc.f32 import round_f32
+        from fakes.softplc.typesys import is_float, wrap_value
+
+        t = unalias(d.var.type)
+        if is_float(t) and isinstance(v, (int, float)) and not isinstance(v, bool):
+            return round_f32(float(v)) if t.name == "REAL" else float(v)
+        if isinstance(t, (ElementaryType, EnumType)) and isinstance(v, int) and not isinstance(
+            v, bool
+        ):
+            if isinstance(t, ElementaryType) and t.kind.value in ("signed", "unsigned"):
+                return wrap_value(v, t)
+            return v
+        if isinstance(t, (ElementaryType, EnumType)) or isinstance(v, str):
+            return v
+        return NOCONST
+
+    def _const_lookup(self, name: str, qual: str | None) -> Any:
+        key = name.lower()
+        if qual is not None:
+            q = qual.lower()
+            t = self.types.types.get(q)
+            if isinstance(t, EnumType):
+                for k, v in t.values.items():
+                    if k.lower() == key:
+                        return v
+                raise NotConstant(f"{qual}.{name}")
+            g = self.gvls.get(q)
+            if g is not None:
+                for d in g.items:
+                    if d.var.name.lower() == key and d.var.constant:
+                        v = self.const_of(d)
+                        if v is NOCONST:
+                            raise NotConstant(name)
+                        return v
+            raise NotConstant(f"{qual}.{name}")
+        d0 = self.local_consts.get(key)
+        if d0 is not None:
+            v = self.const_of(d0)
+            if v is not NOCONST:
+                return v
+        for g, d in self.global_vars.get(key, []):
+            if d.var.constant:
+                v = self.const_of(d)
+                if v is not NOCONST:
+                    return v
+        for et, val in self.enum_values.get(key, []):
+            if "qualified_only" not in et.attributes:
+                return val
+        raise NotConstant(name)
+
+    # ==== name resolution used by the expression compiler ======================================
+    def user_function(self, name: str) -> PouInfo | None:
+        p = self.pous.get(name.lower())
+        return p if p is not None and p.kind is PouKind.FUNCTION else None
+
+    def global_name(self, g: ExprGen, name: str, node: Any) -> Ex:
+        key = name.lower()
+        cands = [
+            (gi, d) for gi, d in self.global_vars.get(key, []) if not gi.model.qualified_only
+        ]
+        if len(cands) > 1:
+            raise g.err(node, f"{name} is declared in several global lists "
+                        f"({', '.join(c[0].name for c in cands)})", "qualify it: GVL.name")  # fmt: skip
+        if cands:
+            gi, d = cands[0]
+            return self.gvl_var_ex(g, gi, d)
+        gvl = self.gvls.get(key)
+        if gvl is not None:
+            return Ex(gvl.pyname, None, kind="ns_gvl", extra={"gvl": gvl})
+        pou = self.pous.get(key)
+        if pou is not None:
+            if pou.kind is PouKind.PROGRAM:
+                return Ex(f"P_{pou.name}", pou.model, kind="place", extra={"inside": True},
+                          decl=None)  # fmt: skip
+            return Ex(pou.pyname, None, kind="pou", extra={"pou": pou})
+        t = self.types.types.get(key)
+        if isinstance(t, EnumType):
+            return Ex(name, t, kind="ns_enum", extra={"enum": t})
+        if key in self.libs:
+            return Ex(name, None, kind="ns_lib")
+        vals = [(et, v) for et, v in self.enum_values.get(key, [])
+                if "qualified_only" not in et.attributes]  # fmt: skip
+        if vals:
+            et, v = vals[0]
+            return Ex(repr(v), et, const=v)
+        quals = [gi.name for gi, _ in self.global_vars.get(key, [])]
+        if quals:
+            raise g.err(node, f"{name} must be qualified", f"write {quals[0]}.{name} "
+                        "(the list has {attribute 'qualified_only'})")  # fmt: skip
+        qenum = [et.name for et, _ in self.enum_values.get(key, [])]
+        if qenum:
+            raise g.err(node, f"{name} must be qualified", f"write {qenum[0]}.{name}")
+        missing = [n for n in self.missing_libs]
+        hint = "declare it"
+        if missing:
+            hint += f" (the project references {', '.join(missing)}, which the soft PLC lacks)"
+        raise g.err(node, f"undeclared name {name}", hint)
+
+    missing_libs: list[str] = []
+
+    def gvl_var_ex(self, g: ExprGen, gi: GvlInfo, d: DeclItem) -> Ex:
+        var = d.var
+        if var.constant:
+            cv = self.const_of(d)
+            if cv is not NOCONST:
+                return Ex(repr(cv), var.type, const=cv, decl=var)
+        code = f"{gi.pyname}.{var.name}"
+        ex = Ex(code, var.type, store=f"{code} = {{}}", decl=var, kind="place",
+                extra={"ref": f"_AttrRef({gi.pyname}, {var.name!r})"})  # fmt: skip
+        return g.auto_deref(ex)
+
+    def gvl_member(self, g: ExprGen, gi: GvlInfo, name: str, node: Any) -> Ex:
+        for d in gi.items:
+            if d.var.name.lower() == name.lower():
+                return self.gvl_var_ex(g, gi, d)
+        raise g.err(node, f"{gi.name} has no variable {name}", "")
+
+    def struct_member(self, t: StructType, name: str) -> Any:
+        cur: StructType | None = t
+        while cur is not None:
+            for m in cur.members:
+                if m.name.lower() == name.lower():
+                    return m
+            nxt = self.types.types.get(cur.extends.lower()) if cur.extends else None
+            cur = nxt if isinstance(nxt, StructType) else None
+        return None
+
+    def struct_members_all(self, t: StructType) -> list[DeclItem]:
+        chain: list[StructType] = []
+        cur: StructType | None = t
+        while cur is not None:
+            chain.append(cur)
+            nxt = self.types.types.get(cur.extends.lower()) if cur.extends else None
+            cur = nxt if isinstance(nxt, StructType) else None
+        out: list[DeclItem] = []
+        for s in reversed(chain):
+            out.extend(self.struct_units[s.name.lower()][2])
+        return out
+
+    def is_same_or_derived(self, a: PouInfo, b: PouInfo) -> bool:
+        cur: PouInfo | None = a
+        while cur is not None:
+            if cur is b:
+                return True
+            cur = cur.base
+        return False
+
+    def derives(self, s: Any, t: Any) -> bool:
+        return isinstance(unalias(s), PouType) and derives_from(s, t, self.pous)
+
+    def stmts_assign_tmpl(self, g: ExprGen, place: Ex, t: Any, node: Any) -> str:
+        from fakes.softplc.stmts import assign_template
+
+        src = Ex("{}", t)
+        g_check = getattr(g, "check_writable", None)
+        if g_check is not None:
+            g_check(place, node)
+        code = coerce(src, place.type, g.loc(node), f"output binding to {node}", self.pous)
+        return assign_template(g, place, place.type, node).replace("{}", code, 1)
+
+    def size_of(self, t: Any, node: Any, g: ExprGen) -> int:
+        from fakes.softplc.layout import Layouts
+
+        if self.layouts is None:
+            self.layouts = Layouts(self.model)
+        try:
+            return int(self.layouts.size_align(t)[0])
+        except Exception as exc:
+            raise g.err(node, f"SIZEOF of {getattr(t, 'name', t)}: {exc}", "") from exc
+
+    def return_code(self, ctx: Any) -> str:
+        from fakes.softplc.codegen import return_stmt
+
+        return return_stmt(ctx)
+
+    def init_code(self, d: DeclItem, g: ExprGen) -> str:
+        from fakes.softplc.codegen import init_code
+
+        return init_code(self, g, d.var.type, d.init_node, d.var.source)
+
+    def check_types(self) -> None:
+        for a in ArrayType, StructType:
+            del a

@@ -1,0 +1,597 @@
+"""Expression compilation: blark expression trees -> Python expression code with ST types."""
+
+from __future__ import annotations
+
+import keyword
+from typing import TYPE_CHECKING, Any
+
+import blark.transform as tf
+
+from fakes.softplc.declarations import AnyType, DeclItem
+from fakes.softplc.errors import PlcLoadError
+from fakes.softplc.f32 import round_f32
+from fakes.softplc.literals import literal_value
+from fakes.softplc.model import (
+    ArrayType,
+    EnumType,
+    PointerType,
+    PouKind,
+    PouType,
+    ReferenceType,
+    SourceLocation,
+    StringType,
+    StructType,
+    VarSection,
+)
+from fakes.softplc.pous import CallableInfo, PouInfo
+from fakes.softplc.typesys import (
+    BOOL,
+    LREAL,
+    NOCONST,
+    REAL,
+    Ex,
+    coerce,
+    int_bits,
+    is_bool,
+    is_float,
+    is_int,
+    is_intlike,
+    is_num,
+    is_string,
+    is_time,
+    literal_int_type,
+    result_int_type,
+    unalias,
+    value_range,
+    wrap_value,
+)
+
+if TYPE_CHECKING:
+    from fakes.softplc.compiler import ProjectCompiler
+
+
+class LocalVar:
+    def __init__(self, pyname: str, item: DeclItem) -> None:
+        self.pyname = pyname
+        self.item = item
+
+
+class FnCtx:
+    """The function being generated: its locals, owner instance and scratch state."""
+
+    def __init__(
+        self, pc: ProjectCompiler, file: str, owner: PouInfo | None, kind: str, name: str
+    ) -> None:
+        self.pc = pc
+        self.file = file
+        self.owner = owner  # the FB/PROGRAM whose instance is ``self``
+        self.kind = kind  # body | function | method | get | set | action | init
+        self.name = name
+        self.locals: dict[str, LocalVar] = {}
+        self.ret: LocalVar | None = None
+        self.tmp = 0
+        self.pre: list[str] = []
+        self.loops: list[dict[str, Any]] = []
+        self.callable: CallableInfo | None = None
+
+    def new_tmp(self, stem: str = "t") -> str:
+        self.tmp += 1
+        return f"_{stem}{self.tmp}"
+
+
+def py_attr(name: str, loc: SourceLocation | None) -> str:
+    if keyword.iskeyword(name) or name.startswith("__"):
+        raise PlcLoadError(loc, f"the name {name} clashes with the runtime", "rename it")
+    return name
+
+
+class ExprGen:
+    """Compiles expressions in one function context."""
+
+    def __init__(self, ctx: FnCtx) -> None:
+        self.ctx = ctx
+        self.pc = ctx.pc
+
+    # -- helpers -------------------------------------------------------------------------------
+    def loc(self, node: Any) -> SourceLocation:
+        meta = getattr(node, "meta", None)
+        line = int(getattr(meta, "line", 0) or 0)
+        if line == 0 and self.cur_line:
+            line = self.cur_line
+        return SourceLocation(self.ctx.file, line)
+
+    cur_line = 0
+
+    def err(self, node: Any, construct: str, hint: str = "") -> PlcLoadError:
+        return PlcLoadError(self.loc(node), construct, hint)
+
+    def coerce(self, ex: Ex, t: Any, node: Any, what: str) -> str:
+        return coerce(ex, t, self.loc(node), what, self.pc.pous)
+
+    # -- entry ---------------------------------------------------------------------------------
+    def expr(self, node: Any) -> Ex:
+        ex = self._expr(node)
+        if ex.kind not in ("value", "place", "adr"):
+            if ex.kind == "prop":
+                return self.read_prop(ex, node)
+            raise self.err(node, f"{node} is not a value", "")
+        if ex.type is None:
+            raise self.err(node, f"{node} has no value (a call without a return type)", "")
+        return ex
+
+    def _expr(self, node: Any) -> Ex:
+        if isinstance(node, tf.Literal):
+            return self.literal(node)
+        if isinstance(node, tf.ParenthesizedExpression):
+            return self._expr(node.expr)
+        if isinstance(node, tf.BracketedExpression):
+            return self._expr(node.expression)
+        if isinstance(node, tf.UnaryOperation):
+            return self.unary(node)
+        if isinstance(node, tf.BinaryOperation):
+            return self.binary(node)
+        if isinstance(node, (tf.SimpleVariable, tf.MultiElementVariable)):
+            return self.variable(node)
+        if isinstance(node, tf.FunctionCall):
+            return self.pc.calls.call_expr(self, node)
+        if isinstance(node, tf.EnumeratedValue):
+            return self.enum_value(node)
+        raise self.err(node, f"unsupported expression {type(node).__name__}: {node}", "")
+
+    def literal(self, node: Any) -> Ex:
+        v, t, typed = literal_value(node)
+        if isinstance(v, str):
+            return Ex(repr(v), t, const=v)
+        if t is None:
+            if isinstance(v, float):
+                return Ex(repr(v), LREAL, lit=True, const=v)
+            return Ex(repr(v), literal_int_type(v), lit=True, const=v)
+        if is_float(t):
+            v = round_f32(v) if t is REAL else float(v)
+            return Ex(repr(v), t, const=v)
+        if isinstance(v, int) and not isinstance(v, bool):
+            rng = value_range(t)
+            if rng and not rng[0] <= v <= rng[1]:
+                raise self.err(node, f"literal {node} is outside the range of {t.name}", "")
+        return Ex(repr(v), t, const=v)
+
+    def enum_value(self, node: Any) -> Ex:
+        name = str(node.name)
+        if "." in name:
+            q, _, n = name.rpartition(".")
+            return self.qualified_enum(q, n, node)
+        return self.variable(tf.SimpleVariable(node.name, False))
+
+    def qualified_enum(self, qual: str, member: str, node: Any) -> Ex:
+        et = self.pc.types.types.get(qual.lower())
+        if not isinstance(et, EnumType):
+            raise self.err(node, f"{qual} is not an enumeration", "")
+        for k, v in et.values.items():
+            if k.lower() == member.lower():
+                return Ex(repr(v), et, const=v)
+        raise self.err(node, f"{member} is not a value of {et.name}", "")
+
+    # -- operators -----------------------------------------------------------------------------
+    def unary(self, node: Any) -> Ex:
+        op = str(node.op).upper()
+        a = self.expr(node.expr)
+        if op == "-":
+            if not (is_num(a.type) or is_time(a.type)):
+                raise self.err(node, f"unary minus on {a.type.name}", "")
+            if a.const is not NOCONST:
+                return Ex(repr(-a.const), a.type, lit=a.lit, const=-a.const)
+            return Ex(f"(-{a.code})", a.type, exact=False)
+        if op == "+":
+            return a
+        if op == "NOT":
+            if is_bool(a.type):
+                if a.const is not NOCONST:
+                    return Ex(repr(not a.const), BOOL, const=not a.const)
+                return Ex(f"(not {a.code})", BOOL)
+            if is_int(a.type):
+                et = int_bits(a.type)
+                if et.kind.value == "signed":
+                    return Ex(f"(~{a.code})", a.type)
+                return Ex(f"({a.code} ^ {(1 << et.bits) - 1:#x})", a.type)
+            raise self.err(node, f"NOT on {a.type.name}", "")
+        raise self.err(node, f"unary operator {op}", "")
+
+    def binary(self, node: Any) -> Ex:
+        op = str(node.op).upper()
+        if op == ":=":
+            raise self.err(node, "assignment inside an expression", "")
+        a = self.expr(node.left)
+        b = self.expr(node.right)
+        if a.const is not NOCONST and b.const is not NOCONST and not a.kind == "adr":
+            folded = self._fold(op, a, b, node)
+            if folded is not None:
+                return folded
+        if op in ("AND", "OR", "XOR", "AND_THEN", "OR_ELSE"):
+            return self.logic(op, a, b, node)
+        if op in ("=", "<>", "<", ">", "<=", ">="):
+            return self.compare(op, a, b, node)
+        if op in ("+", "-", "*", "/", "MOD", "**"):
+            return self.arith(op, a, b, node)
+        raise self.err(node, f"operator {op}", "")
+
+    def _fold(self, op: str, a: Ex, b: Ex, node: Any) -> Ex | None:
+        from fakes.softplc.declarations import _binop
+
+        if isinstance(a.const, str) or isinstance(b.const, str):
+            return None
+        try:
+            if is_bool(a.type) and is_bool(b.type) and op in ("AND", "OR", "XOR", "AND_THEN",
+                                                               "OR_ELSE", "=", "<>"):  # fmt: skip
+                v = {
+                    "AND": a.const and b.const,
+                    "AND_THEN": a.const and b.const,
+                    "OR": a.const or b.const,
+                    "OR_ELSE": a.const or b.const,
+                    "XOR": a.const != b.const,
+                    "=": a.const == b.const,
+                    "<>": a.const != b.const,
+                }[op]
+                return Ex(repr(v), BOOL, const=v)
+            if op == "**":
+                return None
+            if not (is_num(a.type) and is_num(b.type)):
+                return None
+            if op == "/" and b.const == 0:
+                return None
+            if (is_float(a.type) or is_float(b.type)) and op == "/":
+                v = a.const / b.const
+            else:
+                v = _binop(op, a.const, b.const)
+        except Exception:
+            return None
+        if isinstance(v, bool):
+            return Ex(repr(v), BOOL, const=v)
+        if isinstance(v, float) or is_float(a.type) or is_float(b.type):
+            t = LREAL if (unalias(a.type) is LREAL or unalias(b.type) is LREAL) else REAL
+            if a.lit and b.lit:
+                return Ex(repr(float(v)), LREAL, lit=True, const=float(v))
+            if a.lit:
+                t = unalias(b.type)
+            elif b.lit:
+                t = unalias(a.type)
+            return Ex(repr(float(v)), t, const=float(v))
+        if a.lit and b.lit:
+            return Ex(repr(v), literal_int_type(v), lit=True, const=v)
+        t = result_int_type(a, b)
+        rng = value_range(t)
+        if rng and not rng[0] <= v <= rng[1]:
+            v = wrap_value(v, t)
+        return Ex(repr(v), t, const=v)
+
+    def logic(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
+        if is_bool(a.type) and is_bool(b.type):
+            if op == "AND_THEN":
+                return Ex(f"({a.code} and {b.code})", BOOL)
+            if op == "OR_ELSE":
+                return Ex(f"({a.code} or {b.code})", BOOL)
+            pyop = {"AND": "&", "OR": "|", "XOR": "!="}[op]
+            return Ex(f"({a.code} {pyop} {b.code})", BOOL)
+        if is_int(a.type) and is_int(b.type) and op in ("AND", "OR", "XOR"):
+            t = result_int_type(a, b)
+            pyop = {"AND": "&", "OR": "|", "XOR": "^"}[op]
+            ka, kb = int_bits(a.type).kind, int_bits(b.type).kind
+            exact = a.exact and b.exact and (ka == kb or op == "AND")
+            return Ex(f"({a.code} {pyop} {b.code})", t, exact=exact)
+        raise self.err(node, f"{op} on {a.type.name} and {b.type.name}", "both BOOL or both integers")
+
+    def compare(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
+        pyop = {"=": "==", "<>": "!="}.get(op, op)
+        ok = (
+            (is_num(a.type) and is_num(b.type))
+            or (is_intlike(a.type) and is_intlike(b.type))
+            or (is_bool(a.type) and is_bool(b.type))
+            or (is_string(a.type) and is_string(b.type))
+            or (is_time(a.type) and unalias(a.type) is unalias(b.type))
+        )
+        if isinstance(unalias(a.type), EnumType) and isinstance(unalias(b.type), EnumType):
+            ok = unalias(a.type) is unalias(b.type)
+        ptrish = (PointerType, ReferenceType)
+        if op in ("=", "<>") and (
+            isinstance(unalias(a.type), ptrish) or _is_itf(a.type) or a.kind == "adr"
+        ):
+            if b.const is not NOCONST and b.const == 0:
+                return Ex(f"({a.code} {'is' if op == '=' else 'is not'} None)", BOOL)
+            return Ex(f"({a.code} {'is' if op == '=' else 'is not'} {b.code})", BOOL)
+        if not ok:
+            raise self.err(node, f"comparison of {a.type.name} with {b.type.name}", "")
+        return Ex(f"({a.code} {pyop} {b.code})", BOOL)
+
+    def arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
+        ta, tb = unalias(a.type), unalias(b.type)
+        if is_time(ta) or is_time(tb):
+            return self.time_arith(op, a, b, node)
+        if not (is_num(ta) and is_num(tb)):
+            if is_intlike(ta) and is_intlike(tb):
+                pass
+            else:
+                raise self.err(
+                    node, f"arithmetic {op} on {ta.name} and {tb.name}", "use numeric operands"
+                )
+        if op == "**":
+            return Ex(f"_expt({a.code}, {b.code})", LREAL, exact=False)
+        if is_float(ta) or is_float(tb):
+            if a.lit and is_float(tb):
+                t = tb
+            elif b.lit and is_float(ta):
+                t = ta
+            else:
+                t = LREAL if (ta is LREAL or tb is LREAL or (a.lit and b.lit)) else REAL
+                if not is_float(ta) and not a.lit:
+                    t = tb if is_float(tb) else LREAL
+                if not is_float(tb) and not b.lit:
+                    t = ta if is_float(ta) else LREAL
+            if op == "MOD":
+                raise self.err(node, "MOD on REAL/LREAL", "use FMOD-like math or integers")
+            if op == "/":
+                if b.const is not NOCONST and b.const != 0:
+                    return Ex(f"({a.code} / {b.code})", t, exact=False)
+                return Ex(f"_fdiv({a.code}, {b.code})", t, exact=False)
+            return Ex(f"({a.code} {op} {b.code})", t, exact=False)
+        t = result_int_type(a, b)
+        if op == "/":
+            if b.const is not NOCONST and b.const > 0 and _nonneg(a):
+                return Ex(f"({a.code} // {b.code})", t, exact=a.exact)
+            return Ex(f"_idiv({a.code}, {b.code})", t, exact=False)
+        if op == "MOD":
+            if b.const is not NOCONST and b.const > 0 and _nonneg(a):
+                return Ex(f"({a.code} % {b.code})", t, exact=a.exact)
+            return Ex(f"_imod({a.code}, {b.code})", t, exact=False)
+        return Ex(f"({a.code} {op} {b.code})", t, exact=False)
+
+    def time_arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
+        ta, tb = unalias(a.type), unalias(b.type)
+        if op in ("+", "-") and is_time(ta) and ta is tb:
+            return Ex(f"({a.code} {op} {b.code})", ta, exact=False)
+        if op in ("*", "/") and is_time(ta) and is_num(tb):
+            if is_float(tb):
+                code = f"_round_half_away({a.code} {op} {b.code})"
+            elif op == "/":
+                code = f"_idiv({a.code}, {b.code})"
+            else:
+                code = f"({a.code} * {b.code})"
+            return Ex(code, ta, exact=False)
+        if op == "*" and is_num(ta) and is_time(tb):
+            return self.time_arith(op, b, a, node)
+        raise self.err(node, f"{ta.name} {op} {tb.name}", "TIME +/- TIME, TIME * or / a number")
+
+    # -- variables -----------------------------------------------------------------------------
+    def variable(self, node: Any) -> Ex:
+        if isinstance(node, tf.SimpleVariable):
+            ex = self.name(str(node.name), node)
+            if node.dereferenced:
+                ex = self.deref(ex, node)
+            return ex
+        ex = self.name(str(node.name.name), node.name)
+        if node.name.dereferenced:
+            ex = self.deref(ex, node)
+        for el in node.elements:
+            if isinstance(el, tf.SubscriptList):
+                ex = self.subscript(ex, el, node)
+            else:
+                ex = self.field(ex, el.field, node)
+            if el.dereferenced:
+                ex = self.deref(ex, node)
+        return ex
+
+    def deref(self, ex: Ex, node: Any) -> Ex:
+        if ex.kind == "this":
+            return Ex(ex.code, ex.type, kind="value")
+        if ex.kind == "super":
+            return Ex(ex.code, ex.type, kind="super")
+        t = unalias(ex.type)
+        if not isinstance(t, PointerType):
+            raise self.err(node, f"^ on a non-pointer ({getattr(t, 'name', t)})", "")
+        return self.through(ex.code, t.target, ex)
+
+    def through(self, code: str, target: Any, src: Ex) -> Ex:
+        """The place a reference/pointer designates."""
+        if _is_scalar(target):
+            return Ex(f"{code}.get()", target, store=f"{code}.set({{}})", kind="place",
+                      decl=src.decl)  # fmt: skip
+        return Ex(code, target, kind="place", decl=src.decl)
+
+    def auto_deref(self, ex: Ex) -> Ex:
+        t = unalias(ex.type)
+        if isinstance(t, ReferenceType) and ex.kind in ("place", "value"):
+            out = self.through(ex.code, t.target, ex)
+            out.extra["ref_holder"] = ex
+            return out
+        return ex
+
+    def name(self, name: str, node: Any) -> Ex:
+        ctx = self.ctx
+        key = name.lower()
+        lv = ctx.locals.get(key)
+        if lv is not None:
+            return self.auto_deref(self.local_ex(lv))
+        if key == "this" and ctx.owner is not None:
+            return Ex("self", ctx.owner.model, kind="this")
+        if key == "super" and ctx.owner is not None:
+            if ctx.owner.base is None:
+                raise self.err(node, f"SUPER^ in {ctx.owner.name}, which EXTENDS nothing", "")
+            return Ex("self", ctx.owner.base.model, kind="super", extra={"pou": ctx.owner.base})
+        if ctx.owner is not None:
+            found = ctx.owner.find_var(name)
+            if found is not None:
+                d, holder = found
+                return self.auto_deref(self.member_ex("self", d, holder, inside=True))
+            prop = ctx.owner.find_prop(name)
+            if prop is not None:
+                return Ex("self", prop.type, kind="prop", extra={"prop": prop, "obj": "self"})
+            m = ctx.owner.find_method(name)
+            if m is not None:
+                return Ex("self", None, kind="method", extra={"callable": m, "obj": "self"})
+            a = ctx.owner.find_action(name)
+            if a is not None:
+                return Ex("self", None, kind="method", extra={"callable": a, "obj": "self"})
+        return self.pc.global_name(self, name, node)
+
+    def local_ex(self, lv: LocalVar) -> Ex:
+        var = lv.item.var
+        return Ex(lv.pyname, var.type, store=f"{lv.pyname} = {{}}", decl=var, kind="place",
+                  extra={"local": True})  # fmt: skip
+
+    def member_ex(self, obj: str, d: DeclItem, holder: PouInfo, inside: bool) -> Ex:
+        var = d.var
+        if var.constant and (cv := self.pc.const_of(d)) is not NOCONST:
+            ex = Ex(repr(cv), var.type, const=cv, decl=var, kind="value")
+            return ex
+        if var.section is VarSection.STAT:
+            base = f"{holder.pyname}_stat"
+        else:
+            base = obj
+        code = f"{base}.{py_attr(var.name, var.source)}"
+        return Ex(code, var.type, store=f"{code} = {{}}", decl=var, kind="place",
+                  extra={"inside": inside, "holder": holder,
+                         "ref": f"_AttrRef({base}, {var.name!r})"})  # fmt: skip
+
+    def subscript(self, ex: Ex, el: Any, node: Any) -> Ex:
+        ex = self.auto_deref(ex)
+        t = unalias(ex.type)
+        if isinstance(t, PointerType):
+            raise self.err(node, "indexing a pointer", "dereference it first (p^[i])")
+        if not isinstance(t, ArrayType):
+            raise self.err(node, f"[] on a non-array ({getattr(t, 'name', t)})", "")
+        subs = [self.expr(s) for s in el.subscripts]
+        if len(subs) != len(t.dims):
+            raise self.err(node, f"{len(subs)} index(es) for a {len(t.dims)}-dimensional array", "")
+        for s in subs:
+            if not is_intlike(s.type):
+                raise self.err(node, f"array index of type {s.type.name}", "use an integer")
+        parts: list[str] = []
+        stride = 1
+        strides = []
+        for lo, hi in reversed(t.dims):
+            strides.append(stride)
+            stride *= hi - lo + 1
+        strides.reverse()
+        all_const = True
+        flat_const = 0
+        for s, (lo, hi), st in zip(subs, t.dims, strides, strict=True):
+            if s.const is not NOCONST:
+                if not lo <= s.const <= hi:
+                    raise self.err(node, f"index {s.const} is outside {lo}..{hi}", "")
+                flat_const += (s.const - lo) * st
+                continue
+            all_const = False
+            srng = value_range(s.type) if s.exact else None
+            if srng is not None and lo <= srng[0] and srng[1] <= hi:
+                idx = s.code if lo == 0 else f"({s.code} - {lo})"
+            else:
+                idx = f"_ix({s.code}, {lo}, {hi})"
+            parts.append(idx if st == 1 else f"{idx} * {st}")
+        if all_const:
+            code_idx = str(flat_const)
+        else:
+            if flat_const:
+                parts.append(str(flat_const))
+            code_idx = " + ".join(parts)
+        code = f"{ex.code}[{code_idx}]"
+        return Ex(code, t.element, store=f"{code} = {{}}", decl=ex.decl, kind="place",
+                  extra={"inside": ex.extra.get("inside", True),
+                         "ref": f"_ItemRef({ex.code}, {code_idx})"})  # fmt: skip
+
+    def field(self, ex: Ex, fld: Any, node: Any) -> Ex:
+        if not isinstance(fld, tf.SimpleVariable):
+            return self.bit_access(ex, int(str(fld)), node)
+        name = str(fld.name)
+        if ex.kind == "ns_gvl":
+            return self.pc.gvl_member(self, ex.extra["gvl"], name, node)
+        if ex.kind == "ns_enum":
+            return self.qualified_enum(ex.extra["enum"].name, name, node)
+        if ex.kind == "ns_lib":
+            return self.pc.global_name(self, name, node)
+        if ex.kind == "super":
+            pou: PouInfo = ex.extra["pou"]
+            m = pou.find_method(name)
+            if m is None:
+                raise self.err(node, f"{pou.name} has no method {name}", "")
+            return Ex("self", None, kind="method",
+                      extra={"callable": m, "obj": "self", "super": pou})  # fmt: skip
+        ex = self.auto_deref(ex)
+        t = unalias(ex.type)
+        if isinstance(t, StructType):
+            m2 = self.pc.struct_member(t, name)
+            if m2 is None:
+                raise self.err(node, f"{t.name} has no member {name}", "")
+            code = f"{ex.code}.{m2.name}"
+            return Ex(code, m2.type, store=f"{code} = {{}}", decl=ex.decl, kind="place",
+                      extra={"inside": ex.extra.get("inside", True),
+                             "ref": f"_AttrRef({ex.code}, {m2.name!r})"})  # fmt: skip
+        if isinstance(t, PouType):
+            info = self.pc.pous[t.name.lower()]
+            found = info.find_var(name)
+            if found is not None and t.kind is not PouKind.INTERFACE:
+                d, holder = found
+                inside = ex.kind == "this" or (
+                    self.ctx.owner is not None
+                    and self.pc.is_same_or_derived(self.ctx.owner, info)
+                    and ex.code == "self"
+                )
+                if not inside and d.var.section in (VarSection.TEMP,):
+                    raise self.err(node, f"{name} is a VAR_TEMP of {t.name}", "")
+                out = self.member_ex(ex.code, d, holder, inside)
+                out.extra["inside"] = inside
+                out.extra["outer_section"] = d.var.section
+                out.extra["fbkind"] = t.kind
+                return self.auto_deref(out)
+            prop = info.find_prop(name)
+            if prop is not None:
+                return Ex(ex.code, prop.type, kind="prop", extra={"prop": prop, "obj": ex.code})
+            m = info.find_method(name) or info.find_action(name)
+            if m is not None:
+                return Ex(ex.code, None, kind="method", extra={"callable": m, "obj": ex.code})
+            raise self.err(node, f"{t.name} has no member {name}", "")
+        raise self.err(node, f".{name} on {getattr(t, 'name', t)}", "")
+
+    def bit_access(self, ex: Ex, bit: int, node: Any) -> Ex:
+        ex = self.auto_deref(ex)
+        if not is_int(ex.type) or bit >= int_bits(ex.type).bits:
+            raise self.err(node, f"bit access .{bit} on {getattr(ex.type, 'name', '?')}", "")
+        code = f"(({ex.code} >> {bit}) & 1 == 1)"
+        store = None
+        if ex.store is not None:
+            mask = 1 << bit
+            et = int_bits(ex.type)
+            setv = f"({ex.code} | {mask})"
+            clr = f"({ex.code} & ~{mask})"
+            if et.kind.value == "signed":
+                from fakes.softplc.typesys import wrap_code
+
+                setv = wrap_code(setv, et)
+            store = ex.store.replace("{}", f"({setv} if {{}} else {clr})")
+        return Ex(code, BOOL, store=store, decl=ex.decl, kind="place", extra=ex.extra)
+
+    def read_prop(self, ex: Ex, node: Any) -> Ex:
+        prop = ex.extra["prop"]
+        if prop.getter is None:
+            raise self.err(node, f"property {prop.name} has no Get accessor", "")
+        obj = ex.extra["obj"]
+        code = f"{obj}.{prop.getter.pyname}()"
+        store = f"{obj}.{prop.setter.pyname}({{}})" if prop.setter is not None else None
+        return Ex(code, prop.type, store=store, kind="place", extra={"prop": prop})
+
+
+def _nonneg(a: Ex) -> bool:
+    rng = value_range(a.type)
+    return a.exact and rng is not None and rng[0] >= 0
+
+
+def _is_itf(t: Any) -> bool:
+    t = unalias(t)
+    return isinstance(t, PouType) and t.kind is PouKind.INTERFACE
+
+
+def _is_scalar(t: Any) -> bool:
+    t = unalias(t)
+    if isinstance(t, (StructType, ArrayType)):
+        return False
+    return not (isinstance(t, PouType))
+
+
+__all__ = ["AnyType", "ExprGen", "FnCtx", "LocalVar", "StringType"]

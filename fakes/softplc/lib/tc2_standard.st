@@ -1,0 +1,229 @@
+(* Tc2_Standard: the IEC 61131-3 standard function blocks, in Structured Text.
+   Timers read the task's cycle start time (SOFTPLC_TIME), as TwinCAT's timers do. *)
+
+FUNCTION SOFTPLC_TIME : TIME
+END_FUNCTION
+
+FUNCTION SOFTPLC_LTIME : LTIME
+END_FUNCTION
+
+FUNCTION_BLOCK TON
+VAR_INPUT
+    IN : BOOL;
+    PT : TIME;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+    ET : TIME;
+END_VAR
+VAR
+    M : BOOL;
+    StartTime : TIME;
+END_VAR
+IF IN THEN
+    IF NOT M THEN
+        M := TRUE;
+        StartTime := SOFTPLC_TIME();
+    END_IF
+    IF NOT Q THEN
+        ET := SOFTPLC_TIME() - StartTime;
+        IF ET >= PT THEN
+            Q := TRUE;
+            ET := PT;
+        END_IF
+    END_IF
+ELSE
+    M := FALSE;
+    Q := FALSE;
+    ET := T#0MS;
+END_IF
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK TOF
+VAR_INPUT
+    IN : BOOL;
+    PT : TIME;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+    ET : TIME;
+END_VAR
+VAR
+    M : BOOL;
+    StartTime : TIME;
+END_VAR
+IF IN THEN
+    Q := TRUE;
+    ET := T#0MS;
+    M := FALSE;
+ELSIF Q THEN
+    IF NOT M THEN
+        M := TRUE;
+        StartTime := SOFTPLC_TIME();
+    END_IF
+    ET := SOFTPLC_TIME() - StartTime;
+    IF ET >= PT THEN
+        Q := FALSE;
+        ET := PT;
+    END_IF
+END_IF
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK TP
+VAR_INPUT
+    IN : BOOL;
+    PT : TIME;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+    ET : TIME;
+END_VAR
+VAR
+    StartTime : TIME;
+END_VAR
+IF Q THEN
+    ET := SOFTPLC_TIME() - StartTime;
+    IF ET >= PT THEN
+        Q := FALSE;
+        ET := PT;
+    END_IF
+ELSIF IN AND ET = T#0MS THEN
+    Q := TRUE;
+    StartTime := SOFTPLC_TIME();
+    ET := T#0MS;
+    IF PT = T#0MS THEN
+        Q := FALSE;
+    END_IF
+ELSIF NOT IN AND ET >= PT THEN
+    ET := T#0MS;
+END_IF
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK R_TRIG
+VAR_INPUT
+    CLK : BOOL;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+END_VAR
+VAR
+    M : BOOL;
+END_VAR
+Q := CLK AND NOT M;
+M := CLK;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK F_TRIG
+VAR_INPUT
+    CLK : BOOL;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+END_VAR
+VAR
+    M : BOOL := TRUE;
+END_VAR
+Q := NOT CLK AND NOT M;
+M := NOT CLK;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK RS
+VAR_INPUT
+    SET : BOOL;
+    RESET1 : BOOL;
+END_VAR
+VAR_OUTPUT
+    Q1 : BOOL;
+END_VAR
+Q1 := NOT RESET1 AND (Q1 OR SET);
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK SR
+VAR_INPUT
+    SET1 : BOOL;
+    RESET : BOOL;
+END_VAR
+VAR_OUTPUT
+    Q1 : BOOL;
+END_VAR
+Q1 := SET1 OR (NOT RESET AND Q1);
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK CTU
+VAR_INPUT
+    CU : BOOL;
+    RESET : BOOL;
+    PV : WORD;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+    CV : WORD;
+END_VAR
+VAR
+    M : BOOL;
+END_VAR
+IF RESET THEN
+    CV := 0;
+ELSIF CU AND NOT M AND CV < 16#FFFF THEN
+    CV := CV + 1;
+END_IF
+M := CU;
+Q := CV >= PV;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK CTD
+VAR_INPUT
+    CD : BOOL;
+    LOAD : BOOL;
+    PV : WORD;
+END_VAR
+VAR_OUTPUT
+    Q : BOOL;
+    CV : WORD;
+END_VAR
+VAR
+    M : BOOL;
+END_VAR
+IF LOAD THEN
+    CV := PV;
+ELSIF CD AND NOT M AND CV > 0 THEN
+    CV := CV - 1;
+END_IF
+M := CD;
+Q := CV = 0;
+END_FUNCTION_BLOCK
+
+FUNCTION_BLOCK CTUD
+VAR_INPUT
+    CU : BOOL;
+    CD : BOOL;
+    RESET : BOOL;
+    LOAD : BOOL;
+    PV : WORD;
+END_VAR
+VAR_OUTPUT
+    QU : BOOL;
+    QD : BOOL;
+    CV : WORD;
+END_VAR
+VAR
+    MU : BOOL;
+    MD : BOOL;
+END_VAR
+IF RESET THEN
+    CV := 0;
+ELSIF LOAD THEN
+    CV := PV;
+ELSE
+    IF CU AND NOT MU AND CV < 16#FFFF THEN
+        CV := CV + 1;
+    END_IF
+    IF CD AND NOT MD AND CV > 0 THEN
+        CV := CV - 1;
+    END_IF
+END_IF
+MU := CU;
+MD := CD;
+QU := CV >= PV;
+QD := CV = 0;
+END_FUNCTION_BLOCK

@@ -1,0 +1,306 @@
+"""Helpers the generated code calls: arithmetic with IEC semantics, references, strings."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from fakes.softplc.errors import PlcRuntimeError
+from fakes.softplc.f32 import round_f32
+
+_f32 = round_f32
+
+
+class _FbBase:
+    """Base of every generated function block / program class."""
+
+    __slots__ = ()
+
+    def _body(self) -> None:  # pragma: no cover - overridden by every generated class
+        return None
+
+
+class _Stat:
+    """Holder of a function block type's VAR_STAT variables (shared by all instances)."""
+
+
+class _AttrRef:
+    """A reference to an attribute (REFERENCE TO / POINTER TO a scalar)."""
+
+    __slots__ = ("key", "obj")
+
+    def __init__(self, obj: Any, key: str) -> None:
+        self.obj = obj
+        self.key = key
+
+    def get(self) -> Any:
+        return getattr(self.obj, self.key)
+
+    def set(self, v: Any) -> None:
+        setattr(self.obj, self.key, v)
+
+    def __eq__(self, other: object) -> bool:
+        return (
+            isinstance(other, _AttrRef) and other.obj is self.obj and other.key == self.key
+        )
+
+    def __hash__(self) -> int:
+        return hash((id(self.obj), self.key))
+
+
+class _ItemRef:
+    """A reference to an array element."""
+
+    __slots__ = ("idx", "seq")
+
+    def __init__(self, seq: list[Any], idx: int) -> None:
+        self.seq = seq
+        self.idx = idx
+
+    def get(self) -> Any:
+        return self.seq[self.idx]
+
+    def set(self, v: Any) -> None:
+        self.seq[self.idx] = v
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _ItemRef) and other.seq is self.seq and other.idx == self.idx
+
+    def __hash__(self) -> int:
+        return hash((id(self.seq), self.idx))
+
+
+def _idiv(a: int, b: int) -> int:
+    """Integer division truncating toward zero (IEC), faulting on a zero divisor."""
+    if b == 0:
+        raise PlcRuntimeError("integer division by zero")
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+
+def _imod(a: int, b: int) -> int:
+    """MOD with the sign of the dividend."""
+    if b == 0:
+        raise PlcRuntimeError("MOD by zero")
+    r = abs(a) % abs(b)
+    return r if a >= 0 else -r
+
+
+def _fdiv(a: float, b: float) -> float:
+    """Floating-point division with IEEE results for a zero divisor (as the FPU gives)."""
+    try:
+        return a / b
+    except ZeroDivisionError:
+        if a == 0 or a != a:
+            return math.nan
+        return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def _ix(i: int, lo: int, hi: int) -> int:
+    """Offset of index ``i`` into an array ``[lo..hi]``, faulting outside the bounds."""
+    if lo <= i <= hi:
+        return i - lo
+    raise PlcRuntimeError(f"array index {i} outside {lo}..{hi}")
+
+
+def _round_half_away(x: float) -> int:
+    """REAL_TO_<int>: nearest integer, halves away from zero (REAL_TO_INT(-1.5) = -2)."""
+    if x != x or x in (math.inf, -math.inf):
+        raise PlcRuntimeError(f"conversion of {x} to an integer")
+    return int(math.floor(abs(x) + 0.5)) * (1 if x >= 0 else -1)
+
+
+def _expt(a: float, b: float) -> float:
+    try:
+        r = float(a) ** b
+    except ZeroDivisionError:
+        return math.inf
+    except OverflowError:
+        return math.inf
+    return r if isinstance(r, float) else math.nan
+
+
+def _sqrt(x: float) -> float:
+    return math.sqrt(x) if x >= 0 else math.nan
+
+
+def _exp(x: float) -> float:
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+def _ln(x: float) -> float:
+    if x > 0:
+        return math.log(x)
+    return -math.inf if x == 0 else math.nan
+
+
+def _log10(x: float) -> float:
+    if x > 0:
+        return math.log10(x)
+    return -math.inf if x == 0 else math.nan
+
+
+def _asin(x: float) -> float:
+    return math.asin(x) if -1 <= x <= 1 else math.nan
+
+
+def _acos(x: float) -> float:
+    return math.acos(x) if -1 <= x <= 1 else math.nan
+
+
+_sin = math.sin
+_cos = math.cos
+_tan = math.tan
+_atan = math.atan
+_atan2 = math.atan2
+
+
+def _rol(x: int, n: int, bits: int) -> int:
+    n %= bits
+    mask = (1 << bits) - 1
+    return ((x << n) | (x >> (bits - n))) & mask
+
+
+def _ror(x: int, n: int, bits: int) -> int:
+    n %= bits
+    mask = (1 << bits) - 1
+    return ((x >> n) | (x << (bits - n))) & mask
+
+
+def _deep_set(dst: list[Any], src: list[Any]) -> None:
+    """Array assignment: copy values, element by element for structs and nested arrays."""
+    if dst is src:
+        return
+    if dst and hasattr(dst[0], "_set"):
+        for d, s in zip(dst, src, strict=True):
+            d._set(s)
+    elif dst and isinstance(dst[0], list):
+        for d, s in zip(dst, src, strict=True):
+            _deep_set(d, s)
+    else:
+        dst[:] = src
+
+
+def _clone(v: Any) -> Any:
+    """A value copy of a struct/FB/array (by-value inputs of FUNCTIONs and METHODs)."""
+    if isinstance(v, list):
+        out = [_clone(x) for x in v] if v and (isinstance(v[0], list) or hasattr(v[0], "_set")) \
+            else list(v)  # fmt: skip
+        return out
+    if hasattr(v, "_set"):
+        n = type(v)()
+        n._set(v)
+        return n
+    return v
+
+
+def _init_obj(obj: Any, pairs: tuple[tuple[str, Any], ...]) -> Any:
+    for name, value in pairs:
+        setattr(obj, name, value)
+    return obj
+
+
+# ---- strings (1-based positions as in IEC) -------------------------------------------------------
+def _left(s: str, n: int) -> str:
+    return s[: max(n, 0)]
+
+
+def _right(s: str, n: int) -> str:
+    return s[len(s) - n :] if 0 < n <= len(s) else (s if n > len(s) else "")
+
+
+def _mid(s: str, n: int, pos: int) -> str:
+    if pos < 1 or n <= 0:
+        return ""
+    return s[pos - 1 : pos - 1 + n]
+
+
+def _insert(s1: str, s2: str, pos: int) -> str:
+    pos = max(0, min(pos, len(s1)))
+    return (s1[:pos] + s2 + s1[pos:])[:255]
+
+
+def _delete(s: str, n: int, pos: int) -> str:
+    if pos < 1 or n <= 0:
+        return s
+    return s[: pos - 1] + s[pos - 1 + n :]
+
+
+def _replace(s1: str, s2: str, n: int, pos: int) -> str:
+    if pos < 1:
+        return s1
+    return (s1[: pos - 1] + s2 + s1[pos - 1 + max(n, 0) :])[:255]
+
+
+def _time_string(ms: int, prefix: str, unit_ns: bool = False) -> str:
+    parts = []
+    total = ms
+    units = (
+        [("d", 86_400_000_000_000), ("h", 3_600_000_000_000), ("m", 60_000_000_000),
+         ("s", 1_000_000_000), ("ms", 1_000_000), ("us", 1000), ("ns", 1)]
+        if unit_ns
+        else [("d", 86_400_000), ("h", 3_600_000), ("m", 60_000), ("s", 1000), ("ms", 1)]
+    )  # fmt: skip
+    for name, size in units:
+        if total >= size:
+            parts.append(f"{total // size}{name}")
+            total %= size
+    return prefix + ("".join(parts) or ("0ms" if not unit_ns else "0ns"))
+
+
+def _to_string(v: Any, kind: str) -> str:
+    if kind == "BOOL":
+        return "TRUE" if v else "FALSE"
+    if kind == "REAL":
+        return _float_text(v, 7)
+    if kind == "LREAL":
+        return _float_text(v, 15)
+    if kind == "TIME":
+        return _time_string(int(v), "T#")
+    if kind == "LTIME":
+        return _time_string(int(v), "LTIME#", unit_ns=True)
+    if kind == "STRING":
+        return str(v)[:255]
+    return str(v)
+
+
+def _float_text(v: float, digits: int) -> str:
+    if v != v:
+        return "NaN"
+    if v in (math.inf, -math.inf):
+        return "INF" if v > 0 else "-INF"
+    text = f"{v:.{digits}g}"
+    if "e" not in text and "." not in text:
+        return text
+    return text
+
+
+def _str_to_int(s: str) -> int:
+    t = s.strip().replace("_", "")
+    try:
+        if "#" in t:
+            base_s, _, digits = t.partition("#")
+            return int(digits, int(base_s))
+        return int(float(t)) if t else 0
+    except ValueError:
+        return 0
+
+
+def _str_to_float(s: str) -> float:
+    try:
+        return float(s.strip())
+    except ValueError:
+        return 0.0
+
+
+def _str_to_bool(s: str) -> bool:
+    return s.strip().upper() in ("TRUE", "1")
+
+
+def namespace() -> dict[str, Any]:
+    """The names the generated module starts with."""
+    g = globals()
+    return {k: g[k] for k in g if k.startswith("_") and not k.startswith("__")}

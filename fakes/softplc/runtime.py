@@ -1,0 +1,237 @@
+"""Loading a project into a runnable ``Runtime``: compile, exec, schedule tasks, access values."""
+
+from __future__ import annotations
+
+import math
+import sys
+import traceback
+from pathlib import Path
+from typing import Any
+
+from fakes.softplc import rtlib, stdlibs
+from fakes.softplc.access import Accessors, snapshot
+from fakes.softplc.codegen import ModuleGen
+from fakes.softplc.compiler import ProjectCompiler
+from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
+from fakes.softplc.library import Library, resolve_library
+from fakes.softplc.model import PouKind, ProgramModel, SourceLocation, TaskConfig
+from fakes.softplc.project import SourceUnit, load_project_sources, parse_st_text
+
+
+class Runtime:
+    """A loaded PLC project. Not thread-safe: one caller drives ``run`` and the accessors."""
+
+    def __init__(self) -> None:
+        self.model: ProgramModel
+        self.instances: dict[str, Any] = {}
+        self.image: Any = None
+        self.cycle_count = 0
+        self.time_ns = 0
+        self.current_task_index = 0
+        self.task_start_ns = 0
+        self.source = ""
+        self._locs: list[SourceLocation | None] = []
+        self._filename = ""
+        self._tasks: list[tuple[int, int, TaskConfig, list[Any]]] = []
+        self._tick_ns = 1_000_000
+        self._task_info: list[Any] = []
+        self._lib_state: dict[str, dict[str, Any]] = {}
+        self._acc: Accessors
+
+    # -- running -------------------------------------------------------------------------------
+    @property
+    def tick_ns(self) -> int:
+        """The base tick (gcd of the task cycle times): one ``run`` cycle."""
+        return self._tick_ns
+
+    def run(self, cycles: int = 1) -> None:
+        """Run ``cycles`` base ticks; each task runs on the ticks that are multiples of its period."""
+        tasks = self._tasks
+        tick = self._tick_ns
+        info = self._task_info
+        try:
+            for _ in range(cycles):
+                now = self.time_ns
+                self.task_start_ns = now
+                for index, period, _cfg, bodies in tasks:
+                    if now % period:
+                        continue
+                    self.current_task_index = index
+                    ti = info[index - 1]
+                    ti.CycleCount = (ti.CycleCount + 1) & 0xFFFFFFFF
+                    ti.FirstCycle = ti.CycleCount == 1
+                    ti.DcTaskTime = now // 100
+                    for body in bodies:
+                        body()
+                    ti.FirstCycle = False
+                self.time_ns = now + tick
+                self.cycle_count += 1
+        except PlcRuntimeError as exc:
+            raise self._locate(exc, str(exc)) from exc
+        except (ArithmeticError, IndexError, AttributeError, TypeError, ValueError) as exc:
+            raise self._locate(exc, f"{type(exc).__name__}: {exc}") from exc
+
+    def _locate(self, exc: BaseException, message: str) -> PlcRuntimeError:
+        loc = None
+        for frame, lineno in traceback.walk_tb(exc.__traceback__):
+            if frame.f_code.co_filename == self._filename and 0 < lineno <= len(self._locs):
+                loc = self._locs[lineno - 1] or loc
+        if isinstance(exc, PlcRuntimeError) and exc.location is not None:
+            return exc
+        if isinstance(exc, AttributeError) and "NoneType" in message:
+            message = "access through an invalid (unset) reference or interface"
+        return PlcRuntimeError(message.split(": ", 1)[-1] if loc else message, loc)
+
+    def library_state(self, name: str) -> dict[str, Any]:
+        return self._lib_state.setdefault(name.lower(), {})
+
+    # -- values --------------------------------------------------------------------------------
+    def read(self, name: str) -> Any:
+        """The value at a full path (``GVL.var``, ``MAIN.fb.out``, ``MAIN.aBuf[-2]``); structs and
+        FB instances as dicts, arrays as lists (copies)."""
+        getter, _setter, t = self._acc.resolve(name)
+        return snapshot(getter(), t, self.model)
+
+    def write(self, name: str, value: Any) -> None:
+        """Store ``value`` (checked against the declared type) at a full path."""
+        self._acc.resolve(name)[1](value)
+
+    def accessor(self, name: str) -> tuple[Any, Any]:
+        """(getter, setter) closures for fast repeated access to one path."""
+        getter, setter, _t = self._acc.resolve(name)
+        return getter, setter
+
+    def type_of(self, name: str) -> Any:
+        return self._acc.resolve(name)[2]
+
+    def symbols(self) -> list[Any]:
+        return list(self.image.symbols()) if self.image is not None else []
+
+
+def _system_info_unit(tasks: list[TaskConfig]) -> SourceUnit:
+    n = max(1, len(tasks))
+    text = (
+        "VAR_GLOBAL\n"
+        f"    _TaskInfo : ARRAY[1..{n}] OF PlcTaskSystemInfo;\n"
+        "    _AppInfo : PlcAppSystemInfo;\n"
+        "END_VAR\n"
+    )
+    (unit,) = parse_st_text(text, "TwinCAT_SystemInfoVarList", library="Tc2_System")
+    return unit
+
+
+def _gcd_all(values: list[int]) -> int:
+    g = 0
+    for v in values:
+        g = math.gcd(g, v)
+    return g
+
+
+def load_project(path: str | Path, libraries: list[Library] | None = None) -> Runtime:
+    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError."""
+    src = load_project_sources(path)
+    libs: dict[str, Library] = {}
+    explicit = {lib.name.lower(): lib for lib in libraries or []}
+    for lib in libraries or []:
+        for alias in lib.aliases:
+            explicit[alias.lower()] = lib
+    for base in stdlibs.builtin_libraries():
+        libs[base.name.lower()] = base
+    missing: list[str] = []
+    for ref in src.library_refs:
+        key = ref.lower()
+        if key in libs:
+            continue
+        lib = explicit.get(key) or resolve_library(ref)
+        if lib is None:
+            missing.append(ref)
+        else:
+            libs[key] = lib
+    for lib in libraries or []:
+        libs.setdefault(lib.name.lower(), lib)
+    units = list(src.units)
+    for lib in {id(v): v for v in libs.values()}.values():
+        for file, text in lib.sources:
+            units.extend(parse_st_text(text, file, library=lib.name))
+    tasks = list(src.tasks)
+    if not tasks:
+        if not any(type(u.decl).__name__ == "Program" and str(u.decl.name).upper() == "MAIN"
+                   for u in units):  # fmt: skip
+            raise PlcLoadError(SourceLocation(src.path.name, 0), "the project has no task",
+                               "add a .TcTTO task object calling the programs")  # fmt: skip
+        tasks = [TaskConfig("PlcTask", 1000, 20, ["MAIN"])]
+    units.append(_system_info_unit(tasks))
+    pc = ProjectCompiler(src.name, units, tasks, libs)
+    pc.missing_libs = missing
+    pc.extra_names = {}
+    model = pc.build_model()
+    for t in tasks:
+        for prog in t.programs:
+            info = pc.pous.get(prog.lower())
+            if info is None or info.kind is not PouKind.PROGRAM:
+                raise PlcLoadError(SourceLocation(f"{t.name}.TcTTO", 0),
+                                   f"task {t.name} calls {prog}, which is not a PROGRAM",
+                                   "fix the <PouCall> or declare the PROGRAM")  # fmt: skip
+    em = ModuleGen(pc).generate()
+    rt = Runtime()
+    rt.model = model
+    rt.source = em.source
+    rt._locs = em.locs
+    rt._filename = f"<softplc:{src.name}>"
+    ns: dict[str, Any] = rtlib.namespace()
+    ns.update(pc.extra_names)
+    ns["_rt"] = rt
+    try:
+        code = compile(em.source, rt._filename, "exec")
+    except SyntaxError as exc:  # a compiler defect, never a user error
+        raise PlcLoadError(em.locs[(exc.lineno or 1) - 1] if exc.lineno else None,
+                           f"internal code generation error: {exc.msg}",
+                           "report this with the ST source")  # fmt: skip
+    exec(code, ns)
+    try:
+        ns["_make"]()
+    except Exception as exc:
+        raise PlcLoadError(None, f"initialisation failed: {exc}", "check the initial values") from exc
+    for gi in pc.gvls.values():
+        rt.instances[gi.name] = ns[gi.pyname]
+    for p in pc.pous.values():
+        if p.kind is PouKind.PROGRAM:
+            rt.instances[p.name] = ns[f"P_{p.name}"]
+    periods = [t.cycle_time_us * 1000 for t in tasks]
+    rt._tick_ns = _gcd_all(periods)
+    ordered = sorted(enumerate(tasks, start=1), key=lambda it: (it[1].priority, it[0]))
+    rt._tasks = [
+        (i, t.cycle_time_us * 1000, t, [rt.instances[_prog_name(pc, p)]._body for p in t.programs])
+        for i, t in ordered
+    ]
+    sysinfo = rt.instances["TwinCAT_SystemInfoVarList"]
+    rt._task_info = sysinfo._TaskInfo
+    for i, t in enumerate(tasks, start=1):
+        ti = sysinfo._TaskInfo[i - 1]
+        ti.CycleTime = t.cycle_time_us * 10
+        ti.Priority = t.priority
+        ti.AdsPort = 350 + i - 1
+        ti.TaskName = t.name[:63]
+    sysinfo._AppInfo.TaskCnt = len(tasks)
+    sysinfo._AppInfo.AdsPort = 851
+    sysinfo._AppInfo.AppName = "Port_851"
+    sysinfo._AppInfo.ProjectName = src.name[:63]
+    rt._acc = Accessors(model, rt.instances)
+    rt.image = _make_image(model, rt.instances)
+    return rt
+
+
+def _prog_name(pc: ProjectCompiler, name: str) -> str:
+    return pc.pous[name.lower()].name
+
+
+def _make_image(model: ProgramModel, instances: dict[str, Any]) -> Any:
+    try:
+        from fakes.softplc.image import MemoryImage
+    except ImportError:
+        return None
+    try:
+        return MemoryImage(model, instances)
+    except Exception as exc:  # the image must not keep the program from running
+        print(f"softplc: memory image unavailable: {exc}", file=sys.stderr)
+        return None

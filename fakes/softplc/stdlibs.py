@@ -1,0 +1,34 @@
+"""The libraries every project gets: Tc2_Standard and Tc2_System (ST text in ``lib/``)."""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Any
+
+from fakes.softplc.library import Library
+
+
+def _lib_text(name: str) -> str:
+    return resources.files("fakes.softplc").joinpath("lib", name).read_text(encoding="utf-8")
+
+
+def _time_ms(rt: Any) -> int:
+    return (rt.task_start_ns // 1_000_000) & 0xFFFFFFFF
+
+
+def _ltime_ns(rt: Any) -> int:
+    return rt.task_start_ns & 0xFFFFFFFFFFFFFFFF
+
+
+def _task_index(rt: Any) -> int:
+    return rt.current_task_index
+
+
+def builtin_libraries() -> list[Library]:
+    std = Library("Tc2_Standard", sources=[("tc2_standard.st", _lib_text("tc2_standard.st"))],
+                  aliases=["Standard"])  # fmt: skip
+    std.function("SOFTPLC_TIME", context=True)(_time_ms)
+    std.function("SOFTPLC_LTIME", context=True)(_ltime_ns)
+    system = Library("Tc2_System", sources=[("tc2_system.st", _lib_text("tc2_system.st"))])
+    system.function("GETCURTASKINDEXEX", context=True)(_task_index)
+    return [std, system]

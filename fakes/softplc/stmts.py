@@ -1,0 +1,301 @@
+"""Statement compilation: blark statement lists -> indented Python lines with ST line numbers."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import blark.transform as tf
+
+from fakes.softplc.exprs import ExprGen
+from fakes.softplc.model import PouKind, PouType, VarSection
+from fakes.softplc.typesys import NOCONST, BOOL, Ex, is_bool, is_intlike, unalias
+
+Line = tuple[int, str, int]  # (indent depth, code, ST line)
+
+
+def assign_template(g: ExprGen, place: Ex, t: Any, node: Any) -> str:
+    """A ``str.format`` template storing one value (already coerced) into ``place``."""
+    from fakes.softplc.model import ArrayType, StructType
+    from fakes.softplc.typesys import is_fb
+
+    tt = unalias(t)
+    if isinstance(tt, ArrayType):
+        return f"_deep_set({place.code}, {{}})"
+    if isinstance(tt, StructType) or is_fb(tt):
+        return f"{place.code}._set({{}})"
+    if place.store is None:
+        raise g.err(node, f"{node} cannot be assigned", "")
+    return place.store
+
+
+class StmtGen(ExprGen):
+    def block(self, stl: Any, depth: int) -> list[Line]:
+        out: list[Line] = []
+        stmts = getattr(stl, "statements", None) or []
+        for s in stmts:
+            out.extend(self.statement(s, depth))
+        if not out:
+            out.append((depth, "pass", self.cur_line))
+        return out
+
+    def _flush(self, depth: int, line: int) -> list[Line]:
+        pre = [(depth, p, line) for p in self.ctx.pre]
+        self.ctx.pre.clear()
+        return pre
+
+    def statement(self, s: Any, depth: int) -> list[Line]:
+        line = int(getattr(getattr(s, "meta", None), "line", 0) or 0) or self.cur_line
+        self.cur_line = line
+        out: list[Line]
+        if isinstance(s, tf.AssignmentStatement):
+            body = self.assignment(s)
+        elif isinstance(s, tf.FunctionCallStatement):
+            body = self.pc.calls.call_stmt(self, s)
+        elif isinstance(s, tf.IfStatement):
+            return self.if_stmt(s, depth, line)
+        elif isinstance(s, tf.CaseStatement):
+            return self.case_stmt(s, depth, line)
+        elif isinstance(s, tf.ForStatement):
+            return self.for_stmt(s, depth, line)
+        elif isinstance(s, tf.WhileStatement):
+            return self.while_stmt(s, depth, line)
+        elif isinstance(s, tf.RepeatStatement):
+            return self.repeat_stmt(s, depth, line)
+        elif isinstance(s, tf.ExitStatement):
+            if not self.ctx.loops:
+                raise self.err(s, "EXIT outside a loop", "")
+            body = ["break"]
+        elif isinstance(s, tf.ContinueStatement):
+            if not self.ctx.loops:
+                raise self.err(s, "CONTINUE outside a loop", "")
+            loop = self.ctx.loops[-1]
+            out = []
+            for ln in loop.get("before_continue", []):
+                out.append((depth, ln, line))
+            for ln in loop.get("continue_lines", []):
+                out.append((depth, ln, line))
+            out.append((depth, "continue", line))
+            return out
+        elif isinstance(s, tf.ReturnStatement):
+            body = [self.pc.return_code(self.ctx)]
+        elif isinstance(s, (tf.SetStatement, tf.ResetStatement)):
+            return self.set_reset(s, depth, line)
+        elif isinstance(s, tf.ReferenceAssignmentStatement):
+            body = self.ref_assign(s)
+        elif isinstance(s, tf.NoOpStatement):
+            ex = self.expr(s.variable)
+            body = [f"{ex.code}"] if ex.code and "(" in ex.code else ["pass"]
+        elif isinstance(s, (tf.JumpStatement, tf.LabeledStatement)):
+            raise self.err(s, "JMP and labels are not supported", "use loops and IF")
+        else:
+            raise self.err(s, f"unsupported statement {type(s).__name__}", "")
+        out = self._flush(depth, line)
+        out.extend((depth, b, line) for b in body)
+        return out
+
+    # -- assignments ---------------------------------------------------------------------------
+    def target(self, node: Any) -> Ex:
+        ex = self._expr(node)
+        if ex.kind == "prop":
+            prop = ex.extra["prop"]
+            if prop.setter is None:
+                raise self.err(node, f"property {prop.name} has no Set accessor", "")
+            return Ex(f"{ex.extra['obj']}.{prop.getter.pyname if prop.getter else '?'}()",
+                      prop.type, store=f"{ex.extra['obj']}.{prop.setter.pyname}({{}})",
+                      kind="place")  # fmt: skip
+        self.check_writable(ex, node)
+        return ex
+
+    def check_writable(self, ex: Ex, node: Any) -> None:
+        var = ex.decl
+        if ex.kind not in ("place",) or (ex.store is None and ex.decl is None):
+            raise self.err(node, f"{node} is not a variable and cannot be assigned", "")
+        if var is not None and var.constant:
+            raise self.err(node, f"assignment to the constant {var.name}",
+                           "VAR CONSTANT cannot be changed at run time")  # fmt: skip
+        sec = ex.extra.get("outer_section")
+        if sec is not None and not ex.extra.get("inside", True):
+            fbkind = ex.extra.get("fbkind")
+            if fbkind is PouKind.FUNCTION_BLOCK and sec is not VarSection.INPUT:
+                raise self.err(node, f"assignment to {node} from outside the function block "
+                               f"({sec.value} {var.name})",
+                               "only VAR_INPUTs of an instance can be written from outside")  # fmt: skip
+
+    def assignment(self, s: Any) -> list[str]:
+        val = self.expr(s.expression)
+        lines: list[str] = []
+        for tnode in s.variables:
+            place = self.target(tnode)
+            code = self.coerce(val, place.type, tnode, f"assignment to {tnode}")
+            tmpl = assign_template(self, place, place.type, tnode)
+            lines.append(tmpl.format(code))
+        return lines
+
+    def ref_assign(self, s: Any) -> list[str]:
+        from fakes.softplc.builtins import _ref_of
+        from fakes.softplc.model import ReferenceType
+        from fakes.softplc.typesys import same_type
+
+        tgt = self._expr(s.variable)
+        holder = tgt.extra.get("ref_holder")
+        if holder is None or holder.store is None:
+            raise self.err(s, f"REF= to {s.variable}, which is not a REFERENCE variable", "")
+        rt = unalias(holder.type)
+        assert isinstance(rt, ReferenceType)
+        src = self.expr(s.expression)
+        if src.const is not NOCONST and src.const == 0:
+            return [holder.store.format("None")]
+        st = unalias(src.type)
+        if not (same_type(st, rt.target) or self.pc.derives(st, rt.target)):
+            raise self.err(s, f"REF= of a {getattr(st, 'name', st)} to a {rt.name}", "")
+        return [holder.store.format(_ref_of(self, src, s, "REF="))]
+
+    def set_reset(self, s: Any, depth: int, line: int) -> list[Line]:
+        place = self.target(s.variable)
+        cond = self.expr(s.expression)
+        if not (is_bool(place.type) and is_bool(cond.type)):
+            raise self.err(s, "S=/R= need BOOL operands", "")
+        value = "True" if isinstance(s, tf.SetStatement) else "False"
+        out = self._flush(depth, line)
+        out.append((depth, f"if {cond.code}:", line))
+        out.append((depth + 1, place.store.format(value), line))  # type: ignore[union-attr]
+        return out
+
+    # -- control flow --------------------------------------------------------------------------
+    def cond(self, node: Any) -> Ex:
+        c = self.expr(node)
+        if not is_bool(c.type):
+            raise self.err(node, f"condition of type {getattr(c.type, 'name', c.type)}",
+                           "conditions must be BOOL (compare with 0 for integers)")  # fmt: skip
+        return c
+
+    def if_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
+        c = self.cond(s.if_expression)
+        out = self._flush(depth, line)
+        out.append((depth, f"if {c.code}:", line))
+        out.extend(self.block(s.statements, depth + 1))
+        cur_depth = depth
+        for elif_ in s.else_ifs:
+            self.cur_line = int(getattr(getattr(elif_, "meta", None), "line", 0) or line)
+            c2 = self.cond(elif_.if_expression)
+            if self.ctx.pre:
+                out.append((cur_depth, "else:", self.cur_line))
+                cur_depth += 1
+                out.extend(self._flush(cur_depth, self.cur_line))
+                out.append((cur_depth, f"if {c2.code}:", self.cur_line))
+            else:
+                out.append((cur_depth, f"elif {c2.code}:", self.cur_line))
+            out.extend(self.block(elif_.statements, cur_depth + 1))
+        if s.else_clause is not None:
+            out.append((cur_depth, "else:", line))
+            out.extend(self.block(s.else_clause.statements, cur_depth + 1))
+        return out
+
+    def case_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
+        sel = self.expr(s.expression)
+        if not is_intlike(sel.type):
+            raise self.err(s, f"CASE on {getattr(sel.type, 'name', sel.type)}",
+                           "CASE needs an integer or enumeration selector")  # fmt: skip
+        out = self._flush(depth, line)
+        v = self.ctx.new_tmp("c")
+        out.append((depth, f"{v} = {sel.code}", line))
+        first = True
+        seen: set[int] = set()
+        for el in s.cases:
+            conds: list[str] = []
+            singles: list[str] = []
+            for m in el.matches:
+                if isinstance(m, tf.PartialSubrange):
+                    lo, hi = self.case_const(m.start, s), self.case_const(m.stop, s)
+                    conds.append(f"{lo} <= {v} <= {hi}")
+                else:
+                    c = self.case_const(m, s)
+                    if c in seen:
+                        raise self.err(s, f"CASE label {c} appears twice", "")
+                    seen.add(c)
+                    singles.append(repr(c))
+            if len(singles) == 1:
+                conds.append(f"{v} == {singles[0]}")
+            elif singles:
+                conds.append(f"{v} in ({', '.join(singles)})")
+            el_line = int(getattr(getattr(el, "meta", None), "line", 0) or line)
+            kw = "if" if first else "elif"
+            out.append((depth, f"{kw} {' or '.join(conds)}:", el_line))
+            out.extend(self.block(el.statements, depth + 1))
+            first = False
+        if s.else_clause is not None:
+            if first:
+                out.append((depth, "if True:", line))
+            else:
+                out.append((depth, "else:", line))
+            out.extend(self.block(s.else_clause.statements, depth + 1))
+        return out
+
+    def case_const(self, node: Any, s: Any) -> int:
+        ex = self.expr(node)
+        if ex.const is NOCONST or isinstance(ex.const, (str, float)):
+            raise self.err(s, f"CASE label {node} is not an integer constant", "")
+        return int(ex.const)
+
+    def for_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
+        ctl = self.target(s.control)
+        if not is_intlike(ctl.type):
+            raise self.err(s, "FOR counter must be an integer variable", "")
+        start = self.expr(s.from_)
+        stop = self.expr(s.to)
+        step = self.expr(s.step) if s.step is not None else Ex("1", ctl.type, lit=True, const=1)
+        out = self._flush(depth, line)
+        if step.const is NOCONST or step.const == 0:
+            raise self.err(s, "FOR ... BY needs a non-zero constant step", "")
+        st = int(step.const)
+        a = self.coerce(start, ctl.type, s, "FOR start")
+        b_tmp = self.ctx.new_tmp("e")
+        out.append((depth, f"{b_tmp} = {stop.code}", line))
+        out.append((depth, ctl.store.format(a), line))  # type: ignore[union-attr]
+        cmp = "<=" if st > 0 else ">="
+        incr = ctl.store.format(f"{ctl.code} + {st}")  # type: ignore[union-attr]
+        out.append((depth, f"while {ctl.code} {cmp} {b_tmp}:", line))
+        self.ctx.loops.append({"continue_lines": [incr]})
+        try:
+            out.extend(self.block(s.statements, depth + 1))
+        finally:
+            self.ctx.loops.pop()
+        out.append((depth + 1, incr, line))
+        return out
+
+    def while_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
+        out = self._flush(depth, line)
+        c = self.cond(s.expression)
+        if self.ctx.pre:
+            pre = list(self.ctx.pre)
+            self.ctx.pre.clear()
+            out.append((depth, "while True:", line))
+            out.extend((depth + 1, p, line) for p in pre)
+            out.append((depth + 1, f"if not {c.code}:", line))
+            out.append((depth + 2, "break", line))
+        else:
+            out.append((depth, f"while {c.code}:", line))
+        self.ctx.loops.append({})
+        try:
+            out.extend(self.block(s.statements, depth + 1))
+        finally:
+            self.ctx.loops.pop()
+        return out
+
+    def repeat_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
+        out = self._flush(depth, line)
+        c = self.cond(s.expression)
+        pre = list(self.ctx.pre)
+        self.ctx.pre.clear()
+        check = [*pre, f"if {c.code}: break"]
+        out.append((depth, "while True:", line))
+        self.ctx.loops.append({"continue_lines": check})
+        try:
+            out.extend(self.block(s.statements, depth + 1))
+        finally:
+            self.ctx.loops.pop()
+        out.extend((depth + 1, p, line) for p in check)
+        return out
+
+
+__all__ = ["BOOL", "Line", "PouType", "StmtGen", "assign_template"]
