@@ -34,6 +34,7 @@ from fakes.ads.codec import (
     parse_net_id,
 )
 from fakes.ads.constants import (
+    ADSERR_DEVICE_ERROR,
     ADSERR_DEVICE_INVALIDDATA,
     ADSERR_DEVICE_SRVNOTSUPP,
     ERR_TARGET_MACHINE_NOT_FOUND,
@@ -68,6 +69,7 @@ class ServerStats:
     refused_net_id: int = 0
     refused_port: int = 0
     bad_payloads: int = 0
+    internal_errors: int = 0  # handler exceptions (bugs), answered with ADS 0x700
 
 
 class AdsServer:
@@ -190,11 +192,17 @@ class AdsServer:
             self.stats.bad_payloads += 1
             payload = encode_error(header.command, ADSERR_DEVICE_INVALIDDATA)
         else:
-            if locked:
-                with self.lock:
+            try:
+                if locked:
+                    with self.lock:
+                        payload = service.handle(conn, header, request)
+                else:
                     payload = service.handle(conn, header, request)
-            else:
-                payload = service.handle(conn, header, request)
+            except Exception:
+                # A bug must not take the client's connection (or the server) down with it.
+                self.stats.internal_errors += 1
+                log.exception("ads request failed", command=header.command, port=header.target_port)
+                payload = encode_error(header.command, ADSERR_DEVICE_ERROR)
         return encode_packet(header.response(len(payload)), payload)
 
     def _on_close(self, conn: Connection) -> None:

@@ -1,4 +1,4 @@
-"""Frame-level behaviour on a plain socket: routing errors, split/coalesced frames, bounds, faults."""
+"""Frames on a plain socket: routing errors, split and coalesced frames, bounds, faults."""
 
 from __future__ import annotations
 
@@ -149,14 +149,14 @@ def test_control_port_commands(served: CellService) -> None:
         assert control.call("stats")["service_cycles"] == 25
         with pytest.raises(ControlError, match="unknown command"):
             control.call("explode")
-        with pytest.raises(ControlError, match="no plant|unknown command"):
+        with pytest.raises(ControlError, match=r"unknown command"):
             control.call("estop")
 
 
 def test_inject_cli_drop(served: CellService, capsys: pytest.CaptureFixture[str]) -> None:
     from fakes.__main__ import main
 
-    host, port = served.address
+    _, port = served.address
     victim = RawClient(served.address, served.server.net_id_text)
     assert victim.request(851, Command.READ_STATE, None).header.error_code == 0
     assert main(["inject", "--port", str(port), "--net-id", served.server.net_id_text, "drop"]) == 0

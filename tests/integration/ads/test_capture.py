@@ -1,0 +1,104 @@
+"""Wireshark's AMS dissector finds no malformed frame in a captured pyads session."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import pyads
+import pytest
+
+from fakes.ads.constants import AdsState
+from fakes.serve import CellService
+from tests.integration.ads.conftest import connect
+
+TSHARK = shutil.which("tshark")
+CAPTURE_START_S = 10.0
+CAPTURE_SETTLE_S = 1.0
+
+pytestmark = pytest.mark.skipif(
+    TSHARK is None, reason="tshark is not installed (apt-get install tshark); CI installs it"
+)
+
+
+def _start_capture(port: int, path: Path) -> subprocess.Popen[bytes]:
+    assert TSHARK is not None
+    proc = subprocess.Popen(
+        [TSHARK, "-i", "lo", "-f", f"tcp port {port}", "-w", str(path)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    assert proc.stderr is not None
+    deadline = time.monotonic() + CAPTURE_START_S
+    seen = b""
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        seen += line
+        if b"Capturing on" in line:
+            time.sleep(CAPTURE_SETTLE_S)  # the message comes just before the capture is live
+            return proc
+        if not line and proc.poll() is not None:
+            break
+    proc.kill()
+    pytest.skip(f"cannot capture on loopback here: {seen.decode(errors='replace').strip()}")
+
+
+def _session(service: CellService) -> None:
+    plc = connect(service)
+    system = connect(service, 10000)
+    try:
+        plc.read_device_info()
+        plc.read_state()
+        plc.write_by_name("GVL_Test.fValue", 1.5, pyads.PLCTYPE_LREAL)
+        plc.read_by_name("GVL_Test.fValue")
+        handle = plc.get_handle("GVL_Test.nCounter")
+        plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle)
+        plc.release_handle(handle)
+        plc.read_list_by_name(["GVL_Test.fValue", "GVL_Test.nCounter"])
+        plc.write_list_by_name({"GVL_Test.fValue": 2.0, "GVL_Test.bFlag": True})
+        plc.get_all_symbols()
+        with pytest.raises(pyads.ADSError):
+            plc.read_by_name("GVL_Test.nMissing", pyads.PLCTYPE_INT)
+        attr = pyads.NotificationAttrib(
+            ctypes.sizeof(pyads.PLCTYPE_UDINT), pyads.ADSTRANS_SERVERCYCLE, 2, 1
+        )
+        handles = plc.add_device_notification("GVL_Test.nCounter", attr, lambda *_: None)
+        assert handles is not None
+        service.advance(50)
+        time.sleep(0.2)
+        plc.del_device_notification(*handles)
+        system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
+        with pytest.raises(pyads.ADSError):
+            plc.read_state()
+        system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
+        system.read_state()
+    finally:
+        system.close()
+        plc.close()
+
+
+def test_captured_session_has_no_malformed_frames(served: CellService, tmp_path: Path) -> None:
+    assert TSHARK is not None
+    _, port = served.address
+    capture = tmp_path / "ads.pcapng"
+    proc = _start_capture(port, capture)
+    try:
+        _session(served)
+        time.sleep(0.5)  # let the last segments reach the capture
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    decode = ["-d", f"tcp.port=={port},ams"]
+    frames = subprocess.run(
+        [TSHARK, "-r", str(capture), *decode, "-Y", "ams", "-T", "fields", "-e", "ams.cmdid"],
+        capture_output=True, text=True, check=True,
+    ).stdout.split()  # fmt: skip
+    assert {"1", "2", "3", "4", "5", "6", "7", "8", "9"} <= set(frames)
+    malformed = subprocess.run(
+        [TSHARK, "-r", str(capture), *decode, "-Y", "_ws.malformed"],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    assert malformed == ""
