@@ -16,7 +16,8 @@ from tests.integration.ads.rawclient import RawClient
 
 SERVICE = CellService(DoubleTarget(), net_id=next_net_id(), speed=None)
 INDEX_GROUPS = [0x4040, 0xF020, 0xF030, 0xF003, 0xF004, 0xF005, 0xF006, 0xF008, 0xF009, 0xF00B,
-                0xF00C, 0xF00E, 0xF00F, 0xF011, 0xF080, 0xF081, 0xF082, 0xF085, 0xF086, 0xF100]  # fmt: skip
+                0xF00C, 0xF00E, 0xF00F, 0xF011, 0xF080, 0xF081, 0xF082, 0xF085, 0xF086,
+                0xF100]  # fmt: skip
 FUZZ = settings(
     max_examples=200, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
