@@ -132,11 +132,19 @@ class IoMap:
             links.append(Link(item["plant"], item["plc"], where))
         return cls(links, source)
 
-    def bind(self, runtime: AccessorRuntime, plant: Plant) -> BoundIoMap:
-        """Resolve every link against a runtime and a plant; raises IoMapError on a bad link."""
+    def bind(self, runtime: AccessorRuntime, plant: Plant, direct: bool = True) -> BoundIoMap:
+        """Resolve every link against a runtime and a plant; raises IoMapError on a bad link.
+
+        With a program model, each variable is checked as TwinCAT checks a link. With the
+        model and the runtime's ``instances`` (and ``direct``), the copy reads and writes the
+        instance attributes themselves, as the PLC code does: the plant's values are in range by
+        construction, so the range check of ``Runtime.accessor``'s setter is not needed each
+        cycle. Otherwise the copy goes through ``Runtime.accessor``.
+        """
         model: m.ProgramModel | None = getattr(runtime, "model", None)
-        to_plc: list[tuple[Callable[[Any], None], object, str]] = []
-        to_plant: list[tuple[Callable[[], Any], object, str]] = []
+        instances = getattr(runtime, "instances", None)
+        to_plc: list[_Entry] = []
+        to_plant: list[_Entry] = []
         seen_vars: dict[str, str] = {}
         driven: dict[str, str] = {}
         for link in self.links:
@@ -154,41 +162,56 @@ class IoMap:
                         f"{link.where}: {link.plant} is already driven ({driven[link.plant]})"
                     )
                 driven[link.plant] = link.where
+            entry: _Entry | None = None
             if model is not None:
-                _check_variable(model, link, channel)
-            try:
-                getter, setter = runtime.accessor(link.plc)
-            except (KeyError, ValueError, TypeError) as exc:
-                raise IoMapError(f"{link.where}: no PLC variable {link.plc!r}: {exc}") from None
-            if channel.to_plc:
-                to_plc.append((setter, channel.record, channel.attribute))
-            else:
-                to_plant.append((getter, channel.record, channel.attribute))
+                root_name, py_path = _check_variable(model, link, channel)
+                if direct and isinstance(instances, Mapping) and root_name in instances:
+                    entry = _Entry(instances[root_name], py_path, channel)
+            if entry is None:
+                try:
+                    getter, setter = runtime.accessor(link.plc)
+                except (KeyError, ValueError, TypeError) as exc:
+                    raise IoMapError(f"{link.where}: no PLC variable {link.plc!r}: {exc}") from None
+                entry = _Entry(setter if channel.to_plc else getter, None, channel)
+            (to_plc if channel.to_plc else to_plant).append(entry)
         return BoundIoMap(to_plc, to_plant)
+
+
+@dataclass(frozen=True)
+class _Entry:
+    """One bound link: an accessor (``py_path`` None) or a root instance and a Python path."""
+
+    target: Any  # accessor setter/getter, or the GVL/PROGRAM instance
+    py_path: str | None  # e.g. ".aAxisIn[0].nStatusword" below the instance
+    channel: Channel
+
+    def to_plc_line(self, i: int) -> str:
+        value = f"r{i}.{self.channel.attribute}"
+        return f"a{i}({value})" if self.py_path is None else f"a{i}{self.py_path} = {value}"
+
+    def to_plant_line(self, i: int) -> str:
+        source = f"a{i}()" if self.py_path is None else f"a{i}{self.py_path}"
+        return f"r{i}.{self.channel.attribute} = {source}"
 
 
 class BoundIoMap:
     """The links of one runtime and one plant, ready to copy each cycle.
 
     The two copy functions are generated once as straight-line code (one statement per link,
-    records and accessors bound as defaults), which halves the cost of a loop over the links.
-    The attribute names come from the fixed channel tables above, never from the YAML.
+    records, instances and accessors bound as defaults). Attribute names and paths come from the
+    fixed channel tables above and from the program model's declarations (identifiers and
+    integer indexes only), never as text from the YAML.
     """
 
-    def __init__(
-        self,
-        to_plc: list[tuple[Callable[[Any], None], object, str]],
-        to_plant: list[tuple[Callable[[], Any], object, str]],
-    ) -> None:
+    def __init__(self, to_plc: list[_Entry], to_plant: list[_Entry]) -> None:
         self._to_plc = to_plc
         self._to_plant = to_plant
+        self.direct_count = sum(e.py_path is not None for e in to_plc + to_plant)
         self.plant_to_plc: Callable[[], None] = _compile(
-            "plant_to_plc", [f"a{i}(r{i}.{attr})" for i, (_, _, attr) in enumerate(to_plc)], to_plc
+            "plant_to_plc", [e.to_plc_line(i) for i, e in enumerate(to_plc)], to_plc
         )
         self.plc_to_plant: Callable[[], None] = _compile(
-            "plc_to_plant",
-            [f"r{i}.{attr} = a{i}()" for i, (_, _, attr) in enumerate(to_plant)],
-            to_plant,
+            "plc_to_plant", [e.to_plant_line(i) for i, e in enumerate(to_plant)], to_plant
         )
 
     @property
@@ -196,29 +219,29 @@ class BoundIoMap:
         return len(self._to_plc) + len(self._to_plant)
 
 
-def _compile(
-    name: str, lines: list[str], links: list[tuple[Callable[..., Any], object, str]]
-) -> Callable[[], None]:
+def _compile(name: str, lines: list[str], entries: list[_Entry]) -> Callable[[], None]:
     """Generate ``def name(a0=..., r0=..., ...): <lines>`` with the links bound as defaults."""
-    for _, _, attr in links:
-        if not attr.isidentifier():  # pragma: no cover - the channel tables hold identifiers
-            raise ValueError(f"not an attribute name: {attr!r}")
-    params = ", ".join(f"a{i}=_l[{i}][0], r{i}=_l[{i}][1]" for i in range(len(links)))
+    params = ", ".join(
+        f"a{i}=_e[{i}].target, r{i}=_e[{i}].channel.record" for i in range(len(entries))
+    )
     body = "\n".join(f"    {line}" for line in lines) or "    pass"
     source = f"def {name}({params}):\n{body}\n"
-    namespace: dict[str, Any] = {"_l": links}
+    namespace: dict[str, Any] = {"_e": entries}
     exec(compile(source, f"<io map {name}>", "exec"), namespace)
     fn: Callable[[], None] = namespace[name]
     return fn
 
 
-def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> None:
-    """The variable exists in the process image, in the channel's direction, at its size."""
+def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> tuple[str, str]:
+    """Check that the variable exists in the process image, in the channel's direction, at its
+    size; return the declared name of its GVL/PROGRAM and its Python path below that instance.
+    """
     root, _, rest = link.plc.partition(".")
     var_name, _, _ = rest.replace("[", ".[").partition(".")
-    decls = _container_vars(model, root)
-    if decls is None:
+    found_root = _container(model, root)
+    if found_root is None:
         raise IoMapError(f"{link.where}: no GVL or PROGRAM {root!r} in the PLC project")
+    root_name, decls = found_root
     decl = next((d for d in decls if d.name.lower() == var_name.lower()), None)
     if decl is None:
         raise IoMapError(f"{link.where}: {root} has no variable {var_name!r}")
@@ -229,7 +252,8 @@ def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> None
             f"{link.where}: {root}.{decl.name} must be {kind} to link {link.plant}, "
             f"it is {'AT ' + decl.location if decl.location else 'not in the process image'}"
         )
-    t = _member_type(model, decl.type, link.plc[len(root) + 1 + len(var_name) :], link)
+    rest_path = link.plc[len(root) + 1 + len(var_name) :]
+    t, py_path = _member_path(model, decl.type, rest_path, link)
     size = _size(t)
     expected = m.ELEMENTARY[channel.iec_type].size
     if size < 0:
@@ -242,15 +266,16 @@ def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> None
             f"{link.where}: {link.plc} is {m.type_name(t)} ({size} bytes); "
             f"{link.plant} is {channel.iec_type} ({expected} bytes)"
         )
+    return root_name, f".{decl.name}{py_path}"
 
 
-def _container_vars(model: m.ProgramModel, root: str) -> list[m.VarDecl] | None:
+def _container(model: m.ProgramModel, root: str) -> tuple[str, list[m.VarDecl]] | None:
     for g in model.globals:
         if g.name.lower() == root.lower():
-            return g.vars
+            return g.name, g.vars
     for p in model.programs:
         if p.name.lower() == root.lower():
-            return p.vars
+            return p.name, p.vars
     return None
 
 
@@ -264,20 +289,44 @@ def _resolve(model: m.ProgramModel, t: m.DataType) -> m.DataType:
             return t
 
 
-def _member_type(model: m.ProgramModel, t: m.DataType, path: str, link: Link) -> m.DataType:
-    for member, _index in _PATH_RE.findall(path):
+def _members(model: m.ProgramModel, t: m.StructType) -> list[m.VarDecl]:
+    """Members of a struct, those of its EXTENDS base first."""
+    base = model.data_types.get(t.extends) if t.extends else None
+    inherited = _members(model, base) if isinstance(base, m.StructType) else []
+    return inherited + t.members
+
+
+def _member_path(
+    model: m.ProgramModel, t: m.DataType, path: str, link: Link
+) -> tuple[m.DataType, str]:
+    """Walk ``.member`` and ``[i, j]`` steps; the final type and the Python path of the value."""
+    py = []
+    for member, index in _PATH_RE.findall(path):
         t = _resolve(model, t)
         if member:
-            members = t.members if isinstance(t, m.StructType) else None
-            found = next((d for d in members or [] if d.name.lower() == member.lower()), None)
+            members = _members(model, t) if isinstance(t, m.StructType) else []
+            found = next((d for d in members if d.name.lower() == member.lower()), None)
             if found is None:
                 raise IoMapError(f"{link.where}: {link.plc}: no member {member!r}")
+            py.append(f".{found.name}")
             t = found.type
-        else:
-            if not isinstance(t, m.ArrayType):
-                raise IoMapError(f"{link.where}: {link.plc}: indexing a non-array")
-            t = t.element
-    return _resolve(model, t)
+            continue
+        if not isinstance(t, m.ArrayType):
+            raise IoMapError(f"{link.where}: {link.plc}: indexing a non-array")
+        try:
+            indexes = [int(part) for part in index.split(",")]
+        except ValueError:
+            raise IoMapError(f"{link.where}: {link.plc}: indexes must be integers") from None
+        if len(indexes) != len(t.dims):
+            raise IoMapError(f"{link.where}: {link.plc}: needs {len(t.dims)} index(es)")
+        flat = 0
+        for i, (lo, hi) in zip(indexes, t.dims, strict=True):
+            if not lo <= i <= hi:
+                raise IoMapError(f"{link.where}: {link.plc}: index {i} outside {lo}..{hi}")
+            flat = flat * (hi - lo + 1) + (i - lo)  # row-major flat list, as the runtime holds it
+        py.append(f"[{flat}]")
+        t = t.element
+    return _resolve(model, t), "".join(py)
 
 
 def _size(t: m.DataType) -> int:

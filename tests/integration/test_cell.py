@@ -156,8 +156,12 @@ def test_fixture_project_enables_drives_on_the_soft_plc() -> None:
     if load is None:
         pytest.skip("fakes.softplc.load_project is not available yet")
     cell = Cell.from_config(SIM)
+    assert cell.io.direct_count == cell.io.link_count == 33
     cell.step(10)
     assert all(d.state is DriveState.OPERATION_ENABLED for d in cell.plant.drives)
+    # What the I/O map wrote into the instances is what the runtime (and so ADS) reads.
+    assert cell.read("GVL_IO.aAxisIn[3].nStatusword") & 0x6F == 0x27
+    assert cell.read("GVL_IO.aAxisOut[3].nControlword") == 0x0F
     for _ in range(3000):
         cell.step()
         if cell.read("MAIN.bContact"):

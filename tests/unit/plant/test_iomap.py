@@ -26,9 +26,11 @@ def test_shipped_map_links_every_process_image_variable() -> None:
     assert io.link_count == 8 + 3 * 5 + 3 * 3 + 1
 
 
-def test_round_trip_plant_to_plc_and_back() -> None:
+@pytest.mark.parametrize("direct", [True, False])
+def test_round_trip_plant_to_plc_and_back(direct: bool) -> None:
     runtime, plant = FakeRuntime(), Plant(PlantParams())
-    io = IoMap.from_file(CELL_MAP).bind(runtime, plant)
+    io = IoMap.from_file(CELL_MAP).bind(runtime, plant, direct=direct)
+    assert io.direct_count == (io.link_count if direct else 0)
     plant.outputs.ft.fz = -1234
     plant.outputs.ft.sample_counter = 2**32 - 1
     plant.outputs.axes[2].position = 987_654
@@ -76,6 +78,9 @@ def test_round_trip_plant_to_plc_and_back() -> None:
         ),
         ({"plant": "ft.fx", "plc": "GVL_IO.stFtIn"}, "ST_FtInput"),
         ({"plant": "ft.fx", "plc": "GVL_IO.stFtIn[1].nFx"}, "indexing a non-array"),
+        ({"plant": "axis1.position", "plc": "GVL_IO.aAxisIn[4].nPosition"}, "index 4 outside 1..3"),
+        ({"plant": "axis1.position", "plc": "GVL_IO.aAxisIn[i].nPosition"}, "must be integers"),
+        ({"plant": "axis1.position", "plc": "GVL_IO.aAxisIn[1, 1].nPosition"}, "needs 1 index"),
     ],
 )
 def test_bad_links_are_refused_with_the_reason(link: dict[str, str], message: str) -> None:
