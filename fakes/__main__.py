@@ -41,20 +41,6 @@ INJECT_ARGS: dict[str, str | None] = {
 }
 
 
-class _RuntimeTarget:
-    """A bare soft PLC runtime as a stepped target."""
-
-    def __init__(self, runtime: Any) -> None:
-        self._runtime = runtime
-
-    @property
-    def image(self) -> Any:
-        return self._runtime.image
-
-    def step(self, cycles: int = 1) -> None:
-        self._runtime.run(cycles)
-
-
 def _ads_section(config: Path | None) -> dict[str, Any]:
     if config is None:
         return {}
@@ -66,9 +52,10 @@ def _ads_section(config: Path | None) -> dict[str, Any]:
 def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
     """(stepped target, object carrying the fault methods)."""
     if args.project is not None:
-        from fakes.softplc import load_project  # type: ignore[attr-defined]
+        from fakes.serve import RuntimeTarget
+        from fakes.softplc.runtime import load_project
 
-        return _RuntimeTarget(load_project(args.project)), None
+        return RuntimeTarget(load_project(args.project)), None
     if args.config is None:
         raise SystemExit("serve needs --config config/sim.yaml (or --project PLCPROJ)")
     from fakes.cell import Cell  # type: ignore[import-not-found]

@@ -46,6 +46,21 @@ class SteppedTarget(Protocol):
     def step(self, cycles: int = 1) -> None: ...
 
 
+class RuntimeTarget:
+    """A bare soft PLC runtime (``fakes.softplc`` ``Runtime``) as a stepped target."""
+
+    def __init__(self, runtime: Any) -> None:
+        self.runtime = runtime
+
+    @property
+    def image(self) -> PlcImage:
+        image: PlcImage = self.runtime.image
+        return image
+
+    def step(self, cycles: int = 1) -> None:
+        self.runtime.run(cycles)
+
+
 class CellService:
     """Composes target, clock and ADS server; ``start``/``stop`` or use as a context manager."""
 

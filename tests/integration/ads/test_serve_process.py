@@ -1,0 +1,139 @@
+"""``python -m fakes serve`` in a subprocess, pyads in the test process: real cross-process ADS."""
+
+from __future__ import annotations
+
+import ctypes
+import itertools
+import os
+import re
+import select
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pyads
+import pytest
+
+from tests.integration.ads.conftest import next_net_id
+
+FIXTURE = Path(__file__).parent / "plc_fixture" / "AdsFixture.plcproj"
+REPO = Path(__file__).resolve().parents[3]
+START_TIMEOUT_S = 60.0
+STREAM_S = 10.0
+CYCLE_100NS = 10_000  # 1 ms in FILETIME ticks
+LISTENING = re.compile(r"^listening (127\.0\.0\.1):(\d+) net-id ([\d.]+)$")
+
+
+@dataclass
+class Served:
+    proc: subprocess.Popen[str]
+    host: str
+    port: int
+    net_id: str
+
+    def connection(self) -> pyads.Connection:
+        plc = pyads.Connection(self.net_id, 851, f"{self.host}:{self.port}")
+        plc.open()
+        return plc
+
+    def inject(self, *command: str) -> str:
+        out = subprocess.run(
+            [sys.executable, "-m", "fakes", "inject", "--port", str(self.port),
+             "--net-id", self.net_id, *command],
+            capture_output=True, text=True, timeout=30, cwd=REPO, check=True,
+        )  # fmt: skip
+        return out.stdout.strip()
+
+
+@pytest.fixture
+def served() -> Iterator[Served]:
+    net_id = next_net_id()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fakes", "serve", "--project", str(FIXTURE), "--port", "0",
+         "--net-id", net_id, "--speed", "realtime"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=REPO,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        ready, _, _ = select.select([proc.stdout], [], [], START_TIMEOUT_S)
+        assert ready, "the served cell printed no listening line"
+        line = proc.stdout.readline().strip()
+        match = LISTENING.match(line)
+        assert match, f"unexpected first line {line!r}"
+        assert match.group(3) == net_id
+        yield Served(proc, match.group(1), int(match.group(2)), net_id)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_listening_line_and_device_info(served: Served) -> None:
+    plc = served.connection()
+    try:
+        assert plc.read_device_info()[0] == "Plc30 App"
+        first = plc.read_by_name("GVL_Fx.nCounter", pyads.PLCTYPE_UDINT)
+        time.sleep(0.2)
+        assert plc.read_by_name("GVL_Fx.nCounter", pyads.PLCTYPE_UDINT) > first + 100
+    finally:
+        plc.close()
+
+
+def test_reconnect_after_injected_drop(served: Served) -> None:
+    plc = served.connection()
+    try:
+        assert plc.read_state()[0] == 5
+        assert int(served.inject("drop")) >= 1
+        time.sleep(0.3)
+        with pytest.raises(pyads.ADSError):
+            plc.read_state()
+        plc.close()
+        plc.open()
+        assert plc.read_state()[0] == 5
+        assert plc.read_by_name("GVL_Fx.nCounter", pyads.PLCTYPE_UDINT) > 0
+        assert '"dropped_injected": 1' in served.inject("stats")
+    finally:
+        plc.close()
+
+
+@pytest.mark.slow
+def test_notifications_for_10_s_at_1_khz_lose_nothing(served: Served) -> None:
+    plc = served.connection()
+    lock = threading.Lock()
+    samples: list[tuple[int, int]] = []  # (FILETIME, counter)
+
+    def on_sample(notification: object, _name: str) -> None:
+        # pyads hands the raw notification; keep the AdsLib thread's work minimal.
+        _handle, filetime, value = plc.parse_notification(notification, pyads.PLCTYPE_UDINT, True)
+        with lock:
+            samples.append((filetime, value))
+
+    attr = pyads.NotificationAttrib(
+        ctypes.sizeof(pyads.PLCTYPE_UDINT), pyads.ADSTRANS_SERVERCYCLE, max_delay=10, cycle_time=1
+    )
+    try:
+        handles = plc.add_device_notification("GVL_Fx.nCounter", attr, on_sample)
+        assert handles is not None
+        time.sleep(STREAM_S)
+        plc.del_device_notification(*handles)
+        time.sleep(0.1)
+        stats = served.inject("stats")
+    finally:
+        plc.close()
+    with lock:
+        got = list(samples)
+    counters = [value for _, value in got]
+    gaps = [b - a for a, b in itertools.pairwise(counters) if b - a != 1]
+    assert gaps == [], f"lost samples: {gaps[:10]}"
+    # Real time: 10 s of 1 ms cycles, give or take the start-up and a loaded CI machine.
+    assert len(counters) >= 0.9 * STREAM_S * 1000, stats
+    stamps = [t for t, _ in got]
+    assert all(b - a == CYCLE_100NS for a, b in itertools.pairwise(stamps))
