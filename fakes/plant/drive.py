@@ -171,6 +171,8 @@ class Drive:
     # ---- fault injection -------------------------------------------------------------------
     def inject_fault(self, error_code: int = ERROR_INJECTED) -> None:
         """Make the drive fault now; it stays faulted until ``clear_fault`` and a fault reset."""
+        if not 0 < error_code <= 0xFFFF:
+            raise ValueError(f"error_code must be a UINT error code 1..0xFFFF, got {error_code}")
         self._fault_pending = error_code
         self._enter_fault(error_code)
         self._update_feedback()

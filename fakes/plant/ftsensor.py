@@ -102,8 +102,10 @@ class FtSensor:
         self.fault = SensorFault.FREEZE
 
     def corrupt_status(self, status_word: int = STATUS_CORRUPT) -> None:
+        if not 0 <= status_word < _U32:
+            raise ValueError(f"status_word must be a UDINT, got {status_word}")
         self.fault = SensorFault.CORRUPT_STATUS
-        self.corrupt_status_word = status_word % _U32
+        self.corrupt_status_word = status_word
 
     def garbage(self) -> None:
         self.fault = SensorFault.GARBAGE

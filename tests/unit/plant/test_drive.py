@@ -292,6 +292,15 @@ def test_power_removed_while_enabled_is_a_fault() -> None:
     assert drive.state is DriveState.READY_TO_SWITCH_ON
 
 
+def test_injected_error_code_must_be_a_uint() -> None:
+    drive = enabled_drive()
+    with pytest.raises(ValueError, match="error_code"):
+        drive.inject_fault(0x1_0000)
+    drive.inject_fault(0xFF01)
+    drive.step(CYCLE_S)
+    assert drive.feedback.error_code == 0xFF01
+
+
 def test_invalid_parameters_are_refused() -> None:
     with pytest.raises(ValueError, match="tau_s"):
         Drive(DriveParams(tau_s=0.0))

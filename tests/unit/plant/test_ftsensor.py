@@ -112,6 +112,15 @@ def test_corrupt_status_keeps_values_flowing() -> None:
     assert s.reading.sample_counter == 1
 
 
+def test_corrupt_status_word_is_a_udint() -> None:
+    s = quiet()
+    with pytest.raises(ValueError, match="UDINT"):
+        s.corrupt_status(2**32)
+    s.corrupt_status(0x8000_0001)
+    s.step(0.001, (0.0, 0.0, 0.0))
+    assert s.reading.status == 0x8000_0001
+
+
 def test_garbage_has_healthy_status_and_random_counts() -> None:
     s = quiet()
     s.garbage()
