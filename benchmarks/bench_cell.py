@@ -1,0 +1,72 @@
+"""Real-time factor of the simulated cell: the full PLC program + plant + I/O map, one core.
+
+    python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell]
+
+Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
+(a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold. The real-time
+factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task). Prints
+one line per phase and a JSON summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from scripts.cell_driver import CellDriver, load_preset, new_cell  # noqa: E402
+
+
+def _timed(drv: CellDriver, seconds: float) -> tuple[float, float]:
+    cycles = round(seconds / drv.cell.cycle_s)
+    t0 = time.perf_counter()
+    drv.step(cycles)
+    wall_s = time.perf_counter() - t0
+    return cycles * drv.cell.cycle_s, wall_s
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per phase")
+    ap.add_argument("--plant", default="fast-cell")
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    drv = CellDriver(new_cell(args.plant, 0.0, 19163.0))
+    load_s = time.perf_counter() - t0
+    print(f"load + compile of plc/ and plant: {load_s:.2f} s")
+
+    results = {}
+    sim_s, wall_s = _timed(drv, args.seconds)
+    results["idle"] = sim_s / wall_s
+    print(f"idle (drives off): {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}")
+
+    drv.commit_params({**load_preset(f"guarded-{args.plant}"), "fTraverseLength": 0.0})
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv.request("START_PASS")
+    sim_s, wall_s = _timed(drv, args.seconds)
+    results["pass"] = sim_s / wall_s
+    print(
+        f"GUARDED pass: {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
+        f" (ended in {drv.state()})"
+    )
+    print(
+        json.dumps(
+            {
+                "plant": args.plant,
+                "load_s": round(load_s, 3),
+                "real_time_factor": {k: round(v, 3) for k, v in results.items()},
+            }
+        )
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
