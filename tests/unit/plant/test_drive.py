@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fakes.plant.drive import (
     ERROR_INJECTED,
@@ -306,3 +308,70 @@ def test_invalid_parameters_are_refused() -> None:
         Drive(DriveParams(tau_s=0.0))
     with pytest.raises(ValueError, match="substeps"):
         Drive(DriveParams(substeps=0))
+
+
+@pytest.mark.parametrize("tau_s", [0.020, 0.060])
+def test_stop_distance_is_speed_times_lag_plus_delay(tau_s: float) -> None:
+    """CONTROL.md: extra travel after a stop command ≈ v · (τ + delay); here exactly."""
+    drive = enabled_drive(tau_s=tau_s)
+    v = 0.02
+    drive.command.target_velocity = int(v * INC_PER_M)
+    for _ in range(3000):
+        drive.step(CYCLE_S)
+    x_stop = drive.position_m
+    drive.command.target_velocity = 0
+    for _ in range(3000):
+        drive.step(CYCLE_S)
+    assert drive.position_m - x_stop == pytest.approx(v * (tau_s + CYCLE_S), rel=1e-6)
+
+
+_STATE_PATTERNS = {
+    DriveState.NOT_READY_TO_SWITCH_ON: (0x4F, 0x00),
+    DriveState.SWITCH_ON_DISABLED: (0x4F, 0x40),
+    DriveState.READY_TO_SWITCH_ON: (0x6F, 0x21),
+    DriveState.SWITCHED_ON: (0x6F, 0x23),
+    DriveState.OPERATION_ENABLED: (0x6F, 0x27),
+    DriveState.QUICK_STOP_ACTIVE: (0x6F, 0x07),
+    DriveState.FAULT_REACTION_ACTIVE: (0x4F, 0x0F),
+    DriveState.FAULT: (0x4F, 0x08),
+}
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.sampled_from([0x00, 0x02, 0x06, 0x07, 0x0F, 0x80, 0x8F, 0x0B, 0x03]),
+            st.sampled_from(["none", "fault", "clear", "power_off", "power_on"]),
+        ),
+        max_size=60,
+    )
+)
+def test_statusword_always_decodes_to_the_state_and_enable_passes_switched_on(
+    steps: list[tuple[int, str]],
+) -> None:
+    drive = Drive(DriveParams())
+    drive.command.mode_of_operation = MODE_CSV
+    drive.command.target_velocity = 100_000
+    for cw, event in steps:
+        if event == "fault":
+            drive.inject_fault()
+        elif event == "clear":
+            drive.clear_fault()
+        elif event == "power_off":
+            drive.power_ok = False
+        elif event == "power_on":
+            drive.power_ok = True
+        drive.command.controlword = cw
+        before = drive.state
+        drive.step(CYCLE_S)
+        matches = [
+            s
+            for s, (mask, bits) in _STATE_PATTERNS.items()
+            if drive.feedback.statusword & mask == bits
+        ]
+        assert matches == [drive.state]
+        if drive.state is DriveState.OPERATION_ENABLED and before is not drive.state:
+            assert before in (DriveState.SWITCHED_ON, DriveState.QUICK_STOP_ACTIVE)
+        if drive.state not in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
+            assert not drive.feedback.statusword & (1 << 12)
