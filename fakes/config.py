@@ -336,13 +336,17 @@ def plant_params(plant: PlantFile, scenario: ScenarioFile, source: str = "") -> 
         sensor = dataclasses.replace(sensor, seed=scenario.seed)
     if scenario.tool_mass_kg is not None:
         sensor = dataclasses.replace(sensor, tool_mass_kg=scenario.tool_mass_kg)
-    start = tuple(p + q * start_m for p, q in zip(expected, q1, strict=True))
+    start = (
+        expected[0] + q1[0] * start_m,
+        expected[1] + q1[1] * start_m,
+        expected[2] + q1[2] * start_m,
+    )
     return PlantParams(
         name=f"{plant.name}/{scenario.name}",
         drives=drives,  # type: ignore[arg-type]
         surface=dataclasses.replace(surface, **changes),
         sensor=sensor,
-        start_position_m=start,  # type: ignore[arg-type]
+        start_position_m=start,
         estop_sto_delay_s=plant.estop_sto_delay_s,
     )
 
