@@ -45,6 +45,10 @@ class Calls:
     def call_expr(self, g: ExprGen, node: Any) -> Ex:
         c = self.callee(g, node)
         if c.kind == "builtin":
+            if c.code == "SIZEOF" and len(node.parameters) == 1:
+                t = self._type_arg(g, node.parameters[0].value)
+                if t is not None:
+                    return self._builtin(g, c.code, [Ex("None", t)], node)
             args = [self._positional(g, p, node) for p in node.parameters]
             return self._builtin(g, c.code, args, node)
         if c.kind == "pou" and c.extra["pou"].kind is PouKind.FUNCTION:
@@ -74,7 +78,7 @@ class Calls:
             info = c.extra["pou"]
             return self.fb_call(g, f"P_{info.name}", info, node)
         t = unalias(c.type)
-        if isinstance(t, PouType) and t.kind is PouKind.FUNCTION_BLOCK and c.kind in (
+        if isinstance(t, PouType) and t.kind in (PouKind.FUNCTION_BLOCK, PouKind.PROGRAM) and c.kind in (
             "place",
             "value",
         ):
@@ -82,6 +86,20 @@ class Calls:
         raise g.err(node, f"{node.name} is not callable", "")
 
     # -- helpers -------------------------------------------------------------------------------
+    def _type_arg(self, g: ExprGen, v: Any) -> Any:
+        """The type a bare type name stands for (SIZEOF(ST_X)), or None for a value."""
+        if not isinstance(v, tf.SimpleVariable) or v.dereferenced:
+            return None
+        name = str(v.name)
+        if g.ctx.locals.get(name.lower()) or (g.ctx.owner and g.ctx.owner.find_var(name)):
+            return None
+        if self.pc.global_vars.get(name.lower()):
+            return None
+        try:
+            return self.pc.types.named(name, g.loc(v))
+        except PlcLoadError:
+            return None
+
     def _positional(self, g: ExprGen, p: Any, node: Any) -> Ex:
         if not isinstance(p, tf.InputParameterAssignment) or p.name is not None:
             raise g.err(node, f"named argument in a call of {node.name}",

@@ -81,6 +81,9 @@ class ProjectCompiler:
         for u in self.units:
             if isinstance(u.decl, tf.DataTypeDeclaration):
                 self._fill_type(u)
+        for u in self.units:  # constants first: array bounds in any list may use them
+            if u.decl == "GVL":
+                self._build_gvl(u, constants_only=True)
         for u in self.units:
             if u.decl == "GVL":
                 self._build_gvl(u)
@@ -206,20 +209,27 @@ class ProjectCompiler:
             else:
                 raise PlcLoadError(loc, f"type declaration {type(decl).__name__}", "")
 
-    def _build_gvl(self, u: SourceUnit) -> None:
+    def _build_gvl(self, u: SourceUnit, constants_only: bool = False) -> None:
         items: list[DeclItem] = []
         attrs: dict[str, str] = {}
         for block in u.gvl_blocks:
             attrs.update(struct_or_fb_attrs(block, u.comments))
         for block in u.gvl_blocks:
             section, constant = block_section(block)
+            if constants_only and not constant:
+                continue
             items.extend(build_vars(block.items, section, constant, self.types, u.file,
                                     u.comments))  # fmt: skip
         loc = loc_of(u.file, u.gvl_blocks[0]) if u.gvl_blocks else SourceLocation(u.file, 0)
         model = GlobalList(u.name, [d.var for d in items], "qualified_only" in attrs, attrs, loc)
         info = GvlInfo(u.name, u.file, items, model, pyname=f"G_{u.name}")
-        if u.name.lower() in self.gvls:
-            raise PlcLoadError(loc, f"global variable list {u.name} is declared twice", "")
+        old = self.gvls.get(u.name.lower())
+        if old is not None:
+            if old.file != u.file or constants_only:
+                raise PlcLoadError(loc, f"global variable list {u.name} is declared twice", "")
+            for d in old.items:  # the constants-only pass: replaced by the full list
+                entries = self.global_vars.get(d.var.name.lower(), [])
+                entries[:] = [e for e in entries if e[0] is not old]
         self.gvls[u.name.lower()] = info
         for d in items:
             self.global_vars.setdefault(d.var.name.lower(), []).append((info, d))
@@ -295,7 +305,10 @@ class ProjectCompiler:
     def _link_base(self, info: PouInfo) -> None:
         if info.model is None or not info.model.extends:
             return
-        base = self.pous.get(info.model.extends.lower())
+        ext = info.model.extends
+        if "." in ext and ext.split(".")[0].lower() in self.libs:
+            ext = ext.split(".", 1)[1]
+        base = self.pous.get(ext.lower())
         if base is None or base.kind is not PouKind.FUNCTION_BLOCK:
             raise PlcLoadError(info.loc, f"{info.name} EXTENDS {info.model.extends}, "
                                "which is not a FUNCTION_BLOCK", "")  # fmt: skip

@@ -382,7 +382,7 @@ class ExprGen:
         if ex.kind == "this":
             return Ex(ex.code, ex.type, kind="value")
         if ex.kind == "super":
-            return Ex(ex.code, ex.type, kind="super")
+            return Ex(ex.code, ex.type, kind="super", extra=ex.extra)
         t = unalias(ex.type)
         if not isinstance(t, PointerType):
             raise self.err(node, f"^ on a non-pointer ({getattr(t, 'name', t)})", "")

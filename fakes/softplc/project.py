@@ -90,8 +90,23 @@ def _first_item(result: Any, file: str) -> Any:
     return items[0] if items else None
 
 
+_FILE_CACHE: dict[tuple[str, int, int], list[SourceUnit]] = {}
+_TEXT_CACHE: dict[tuple[str, str, str | None], list[SourceUnit]] = {}
+
+
 def parse_object_file(path: Path) -> list[SourceUnit]:
-    """Parse one .TcPOU/.TcDUT/.TcGVL/.TcIO file into its units."""
+    """Parse one .TcPOU/.TcDUT/.TcGVL/.TcIO file into its units (cached by path, size, mtime:
+    blark's Earley parser is the slowest part of a load; the units are never modified)."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
+    hit = _FILE_CACHE.get(key)
+    if hit is None:
+        hit = _parse_object_file(path)
+        _FILE_CACHE[key] = hit
+    return hit
+
+
+def _parse_object_file(path: Path) -> list[SourceUnit]:
     file = path.name
     units: dict[str, SourceUnit] = {}
     props: dict[tuple[str, str], PropertyUnit] = {}
@@ -165,6 +180,15 @@ def parse_object_file(path: Path) -> list[SourceUnit]:
 def parse_st_text(text: str, file: str, library: str | None = None) -> list[SourceUnit]:
     """Parse plain ST text (as libraries ship it): TYPE, FUNCTION, FUNCTION_BLOCK, PROGRAM,
     INTERFACE, VAR_GLOBAL, and METHOD/PROPERTY/ACTION items following their function block."""
+    key = (text, file, library)
+    hit = _TEXT_CACHE.get(key)
+    if hit is None:
+        hit = _parse_st_text(text, file, library)
+        _TEXT_CACHE[key] = hit
+    return hit
+
+
+def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit]:
     res = bparse.parse_source_code(text, fn=file)
     if res.exception is not None:
         raise _syntax_error(res, file)

@@ -143,6 +143,11 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
         if key in libs:
             continue
         lib = explicit.get(key) or resolve_library(ref)
+        if lib is None and key == "tcunit":
+            import fakes.softplc.tcunit  # registers the TcUnit subset on import
+
+            del fakes
+            lib = resolve_library(ref)
         if lib is None:
             missing.append(ref)
         else:

@@ -108,6 +108,9 @@ class StmtGen(ExprGen):
 
     def check_writable(self, ex: Ex, node: Any) -> None:
         var = ex.decl
+        if var is not None and var.constant:
+            raise self.err(node, f"assignment to the constant {var.name}",
+                           "VAR CONSTANT cannot be changed at run time")  # fmt: skip
         if ex.kind not in ("place",) or (ex.store is None and ex.decl is None):
             raise self.err(node, f"{node} is not a variable and cannot be assigned", "")
         if var is not None and var.constant:

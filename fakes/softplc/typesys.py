@@ -309,7 +309,7 @@ def _struct_extends(s: StructType, t: StructType, pous: dict[str, Any]) -> bool:
 
 def _tn(t: Any, ex: Ex | None) -> str:
     if ex is not None and ex.lit:
-        return "an untyped literal"
+        return f"the literal {ex.const!r}"
     t = unalias(t)
     return str(getattr(t, "name", t))
 
