@@ -93,6 +93,7 @@ def test_inline_plant_and_scenario_in_a_mapping() -> None:
                 "start_height_mm": 50.0,
                 "stiffness_n_per_m": 3000,
                 "seed": 42,
+                "friction_mu": 0.3,
             },
         }
     )
@@ -101,6 +102,7 @@ def test_inline_plant_and_scenario_in_a_mapping() -> None:
     assert p.start_position_m == pytest.approx((0.0, 0.0, 0.05))
     assert p.surface.stiffness_n_per_m == 3000.0
     assert p.sensor.seed == 42
+    assert p.surface.friction_mu == 0.3
 
 
 def test_unknown_key_names_file_key_and_suggests(tmp_path: Path) -> None:
