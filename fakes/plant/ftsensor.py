@@ -89,8 +89,11 @@ class FtSensor:
         self.fault = SensorFault.NONE
         self.corrupt_status_word = STATUS_CORRUPT
         self._rng = np.random.default_rng(params.seed)
-        self._noise: list[float] = []
-        self._noise_at = 0
+        self._offsets: list[float] = []  # per sample: bias + weight + noise, 6 values
+        self._offset_at = 0
+        self._lever_m = params.tool_length_m
+        self._counts_per_n = params.counts_per_n
+        self._counts_per_nm = params.counts_per_nm
         self._sample_period_s = 1.0 / params.sample_rate_hz
         self._since_sample_s = 0.0
         self._ranges = (*params.range_force_n, *params.range_torque_nm)
@@ -134,52 +137,59 @@ class FtSensor:
         if self.fault is SensorFault.CORRUPT_STATUS:
             r.status = self.corrupt_status_word
 
-    def _next_noise(self) -> list[float]:
-        at = self._noise_at
-        if at + 6 > len(self._noise):
-            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
-            at = 0
-        self._noise_at = at + 6
-        return self._noise[at : at + 6]
+    def _refill(self) -> None:
+        """Draw a block of samples' noise, with bias and tool weight folded in (N, N·m)."""
+        p = self.params
+        sigma = np.array([p.noise_force_n] * 3 + [p.noise_torque_nm] * 3)
+        offset = np.array([*p.bias_n, *p.bias_nm])
+        offset[2] -= p.tool_mass_kg * GRAVITY_M_PER_S2
+        noise = self._rng.standard_normal((_NOISE_BLOCK // 6, 6))
+        self._offsets = (noise * sigma + offset).ravel().tolist()
+        self._offset_at = 0
 
     def _sample(self, contact_force_n: Vec3) -> None:
-        p = self.params
+        at = self._offset_at
+        if at + 6 > len(self._offsets):
+            self._refill()
+            at = 0
+        self._offset_at = at + 6
+        o = self._offsets
         fx, fy, fz = contact_force_n
         # Contact at the tool tip, r = (0, 0, -L) from the sensor origin: T = r × F.
-        lever = p.tool_length_m
-        tx, ty, tz = lever * fy, -lever * fx, 0.0
-        fz -= p.tool_mass_kg * GRAVITY_M_PER_S2
-        n = self._next_noise()
-        sf, st = p.noise_force_n, p.noise_torque_nm
-        bf, bt = p.bias_n, p.bias_nm
-        values = (
-            fx + bf[0] + sf * n[0],
-            fy + bf[1] + sf * n[1],
-            fz + bf[2] + sf * n[2],
-            tx + bt[0] + st * n[3],
-            ty + bt[1] + st * n[4],
-            tz + bt[2] + st * n[5],
-        )
-        self.last_force_n = values[0:3]
-        self.last_torque_nm = values[3:6]
-        status = 0
-        clipped: tuple[float, ...] | list[float] = values
-        for value, limit in zip(values, self._ranges, strict=True):
-            if not -limit <= value <= limit:
-                status = STATUS_ERROR | STATUS_SATURATION
-                clipped = [
-                    min(max(v, -lim), lim) for v, lim in zip(values, self._ranges, strict=True)
-                ]
-                break
+        lever = self._lever_m
+        v0 = fx + o[at]
+        v1 = fy + o[at + 1]
+        v2 = fz + o[at + 2]
+        v3 = lever * fy + o[at + 3]
+        v4 = -lever * fx + o[at + 4]
+        v5 = o[at + 5]
+        self.last_force_n = (v0, v1, v2)
+        self.last_torque_nm = (v3, v4, v5)
+        r0, r1, r2, r3, r4, r5 = self._ranges
         r = self.reading
-        cpf, cpt = p.counts_per_n, p.counts_per_nm
-        r.fx = round(clipped[0] * cpf)
-        r.fy = round(clipped[1] * cpf)
-        r.fz = round(clipped[2] * cpf)
-        r.tx = round(clipped[3] * cpt)
-        r.ty = round(clipped[4] * cpt)
-        r.tz = round(clipped[5] * cpt)
-        r.status = status
+        if (
+            -r0 <= v0 <= r0
+            and -r1 <= v1 <= r1
+            and -r2 <= v2 <= r2
+            and -r3 <= v3 <= r3
+            and -r4 <= v4 <= r4
+            and -r5 <= v5 <= r5
+        ):
+            r.status = 0
+        else:  # a gauge beyond its calibrated range: clip, flag saturation
+            r.status = STATUS_ERROR | STATUS_SATURATION
+            v0, v1, v2, v3, v4, v5 = (
+                min(max(v, -lim), lim)
+                for v, lim in zip((v0, v1, v2, v3, v4, v5), self._ranges, strict=True)
+            )
+        cpf = self._counts_per_n
+        cpt = self._counts_per_nm
+        r.fx = round(v0 * cpf)
+        r.fy = round(v1 * cpf)
+        r.fz = round(v2 * cpf)
+        r.tx = round(v3 * cpt)
+        r.ty = round(v4 * cpt)
+        r.tz = round(v5 * cpt)
 
     def _write_garbage(self) -> None:
         values = self._rng.integers(-(1 << 31), 1 << 31, size=6).tolist()
