@@ -41,6 +41,20 @@ INJECT_ARGS: dict[str, str | None] = {
 }
 
 
+class CellTarget:
+    """The composed cell (soft PLC + plant + I/O map) as the service's stepped target."""
+
+    def __init__(self, cell: Any) -> None:
+        self.cell = cell
+
+    @property
+    def image(self) -> Any:
+        return self.cell.runtime.image
+
+    def step(self, cycles: int = 1) -> None:
+        self.cell.step(cycles)
+
+
 def _ads_section(config: Path | None) -> dict[str, Any]:
     if config is None:
         return {}
@@ -58,10 +72,10 @@ def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
         return RuntimeTarget(load_project(args.project)), None
     if args.config is None:
         raise SystemExit("serve needs --config config/sim.yaml (or --project PLCPROJ)")
-    from fakes.cell import Cell  # type: ignore[import-not-found]
+    from fakes.cell import Cell
 
     cell = Cell.from_config(args.config)
-    return cell, cell
+    return CellTarget(cell), cell
 
 
 def serve(args: argparse.Namespace) -> int:
