@@ -20,7 +20,7 @@ def _outcomes() -> list[Any]:
     from fakes.softplc import tcunit
 
     try:
-        from fakes.softplc import load_project  # type: ignore[attr-defined]
+        from fakes.softplc import load_project
 
         rt = load_project(PLC_PROJECT)
         state = tcunit.run_suites(rt, MAX_CYCLES)
