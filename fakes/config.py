@@ -104,6 +104,7 @@ class ScenarioFile:
     friction_mu: float | None = None
     seed: int | None = None  # noise seed
     tool_mass_kg: float | None = None
+    drive: dict[str, Any] = field(default_factory=dict)  # drive overrides for every axis
 
 
 @dataclass(frozen=True)
@@ -293,13 +294,23 @@ def _check_axes(plant: PlantFile, source: str) -> None:
 
 def load_scenario(ref: str | Path, base_dir: Path = CONFIG_DIR) -> ScenarioFile:
     path = resolve_file(str(ref), "scenarios", base_dir)
-    return load_dataclass(ScenarioFile, read_yaml(path), str(path))
+    scenario = load_dataclass(ScenarioFile, read_yaml(path), str(path))
+    load_dataclass(DriveParams, scenario.drive, str(path), "drive")  # check keys and values now
+    return scenario
 
 
 def plant_params(plant: PlantFile, scenario: ScenarioFile, source: str = "") -> PlantParams:
     """Combine a reference plant with a scenario into the parameters of one plant instance."""
     drives = tuple(
-        load_dataclass(DriveParams, plant.axes.get(a, {}), source, f"axes.{a}", base=plant.drive)
+        load_dataclass(
+            DriveParams,
+            scenario.drive,
+            source,
+            "scenario drive",
+            base=load_dataclass(
+                DriveParams, plant.axes.get(a, {}), source, f"axes.{a}", base=plant.drive
+            ),
+        )
         for a in AXES
     )
     for a, d in zip(AXES, drives, strict=True):
@@ -380,6 +391,7 @@ def load_sim(source: str | Path | Mapping[str, Any], base_dir: Path | None = Non
         plant = load_plant(sim.plant, base)
     if isinstance(inline_scenario, Mapping):
         scenario = load_dataclass(ScenarioFile, inline_scenario, where, "scenario")
+        load_dataclass(DriveParams, scenario.drive, where, "scenario.drive")
     else:
         scenario = load_scenario(sim.scenario, base)
     return SimConfig(

@@ -71,6 +71,17 @@ def test_scenario_moves_surface_and_start_along_the_normal() -> None:
     assert soft.surface.stiffness_n_per_m == 1000.0
 
 
+def test_scenario_drive_overrides_apply_to_every_axis() -> None:
+    plant = load_plant("paper-cell")
+    params = plant_params(plant, load_scenario("robust-delay2"))
+    assert [d.delay_cycles for d in params.drives] == [2, 2, 2]
+    assert params.drives[2].position_min_m == plant.axes["z"]["position_min_m"]
+    accel = plant_params(plant, load_scenario("robust-accel10"))
+    assert {d.accel_limit_m_per_s2 for d in accel.drives} == {10.0}
+    with pytest.raises(ConfigError, match=r"scenario\.drive\.tau: unknown key"):
+        load_sim({"scenario": {"name": "x", "drive": {"tau": 0.1}}})
+
+
 def test_tilted_surface_from_a_scenario() -> None:
     sim = load_sim(
         {"plant": "paper-cell", "scenario": {"name": "tilt", "surface_normal": [0, 1, 1]}}
