@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import itertools
 import os
 import re
 import select
@@ -41,12 +42,13 @@ def bench_round_trips(seconds: float) -> None:
         plc.open()
         try:
             handle = plc.get_handle("GVL_Test.nCounter")
+            udint = pyads.PLCTYPE_UDINT
+            names = ["GVL_Test.nCounter", "GVL_Test.fValue", "GVL_Test.bFlag", "GVL_IO.nInput"]
             for label, op in (
-                ("read by handle", lambda: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle)),
-                ("write by handle", lambda: plc.write_by_name("", 7, pyads.PLCTYPE_UDINT, handle=handle)),
-                ("sum read of 4 names", lambda: plc.read_list_by_name(
-                    ["GVL_Test.nCounter", "GVL_Test.fValue", "GVL_Test.bFlag", "GVL_IO.nInput"])),
-            ):  # fmt: skip
+                ("read by handle", lambda: plc.read_by_name("", udint, handle=handle)),
+                ("write by handle", lambda: plc.write_by_name("", 7, udint, handle=handle)),
+                ("sum read of 4 names", lambda: plc.read_list_by_name(names)),
+            ):
                 op()
                 count = 0
                 start = time.perf_counter()
@@ -87,10 +89,16 @@ def bench_notifications(seconds: float, speeds: list[str]) -> None:
             values: list[int] = []
             lock = threading.Lock()
 
-            def on_sample(notification: object, _name: str, conn: pyads.Connection = plc) -> None:
+            def on_sample(
+                notification: object,
+                _name: str,
+                conn: pyads.Connection = plc,
+                out: list[int] = values,
+                guard: threading.Lock = lock,
+            ) -> None:
                 _, _, value = conn.parse_notification(notification, pyads.PLCTYPE_UDINT)
-                with lock:
-                    values.append(value)
+                with guard:
+                    out.append(value)
 
             attr = pyads.NotificationAttrib(
                 ctypes.sizeof(pyads.PLCTYPE_UDINT), pyads.ADSTRANS_SERVERCYCLE, 10, 0
@@ -105,7 +113,7 @@ def bench_notifications(seconds: float, speeds: list[str]) -> None:
             proc.wait(10)
         with lock:
             got = list(values)
-        lost = sum(b - a - 1 for a, b in zip(got, got[1:], strict=False) if b - a > 1)
+        lost = sum(b - a - 1 for a, b in itertools.pairwise(got) if b - a > 1)
         print(f"notifications at speed {speed}: {len(got) / seconds:,.0f} samples/s delivered, "
               f"{lost} lost")  # fmt: skip
 
