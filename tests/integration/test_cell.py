@@ -169,3 +169,11 @@ def test_fixture_project_enables_drives_on_the_soft_plc() -> None:
     assert cell.read("MAIN.bContact") is True
     assert 0.9 < cell.time_s < 1.3
     assert cell.read("MAIN.fFz") > 5.0
+    # The ST program resets a drive fault by pulsing bit 7, once the cause is cleared.
+    cell.drive_fault(1)
+    cell.step(20)
+    assert cell.plant.drives[0].state is DriveState.FAULT
+    assert cell.read("GVL_IO.aAxisIn[1].nErrorCode") == 0x2310
+    cell.clear_faults()
+    cell.step(10)
+    assert cell.plant.drives[0].state is DriveState.OPERATION_ENABLED
