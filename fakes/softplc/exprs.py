@@ -200,6 +200,8 @@ class ExprGen:
         op = str(node.op).upper()
         if op == ":=":
             raise self.err(node, "assignment inside an expression", "")
+        if op in ("AND_THEN", "OR_ELSE"):
+            return self.short_circuit(op, node)
         a = self.expr(node.left)
         b = self.expr(node.right)
         if a.const is not NOCONST and b.const is not NOCONST and not a.kind == "adr":
@@ -262,6 +264,27 @@ class ExprGen:
         if rng and not rng[0] <= v <= rng[1]:
             v = wrap_value(v, t)
         return Ex(repr(v), t, const=v)
+
+    def short_circuit(self, op: str, node: Any) -> Ex:
+        """AND_THEN / OR_ELSE: the right side runs only when the left does not decide."""
+        a = self.expr(node.left)
+        saved = self.ctx.pre
+        self.ctx.pre = []
+        try:
+            b = self.expr(node.right)
+            right_pre = self.ctx.pre
+        finally:
+            self.ctx.pre = saved
+        if not (is_bool(a.type) and is_bool(b.type)):
+            raise self.err(node, f"{op} needs BOOL operands", "")
+        if not right_pre:
+            return Ex(f"({a.code} {'and' if op == 'AND_THEN' else 'or'} {b.code})", BOOL)
+        tmp = self.ctx.new_tmp("sc")
+        self.ctx.pre.append(f"{tmp} = {a.code}")
+        self.ctx.pre.append(f"if {'' if op == 'AND_THEN' else 'not '}{tmp}:")
+        self.ctx.pre.extend("\t" + p for p in right_pre)
+        self.ctx.pre.append(f"\t{tmp} = {b.code}")
+        return Ex(tmp, BOOL)
 
     def logic(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         if is_bool(a.type) and is_bool(b.type):

@@ -13,6 +13,12 @@ from fakes.softplc.typesys import NOCONST, BOOL, Ex, is_bool, is_intlike, unalia
 Line = tuple[int, str, int]  # (indent depth, code, ST line)
 
 
+def tabbed(depth: int, text: str, line: int) -> Line:
+    """A generated line; leading tabs nest it deeper (short-circuit pre-statements)."""
+    body = text.lstrip("\t")
+    return (depth + len(text) - len(body), body, line)
+
+
 def assign_template(g: ExprGen, place: Ex, t: Any, node: Any) -> str:
     """A ``str.format`` template storing one value (already coerced) into ``place``."""
     from fakes.softplc.model import ArrayType, StructType
@@ -39,7 +45,8 @@ class StmtGen(ExprGen):
         return out
 
     def _flush(self, depth: int, line: int) -> list[Line]:
-        pre = [(depth, p, line) for p in self.ctx.pre]
+        # a leading tab marks a line nested one level deeper (short-circuit evaluation)
+        pre = [tabbed(depth, p, line) for p in self.ctx.pre]
         self.ctx.pre.clear()
         return pre
 
@@ -70,10 +77,8 @@ class StmtGen(ExprGen):
                 raise self.err(s, "CONTINUE outside a loop", "")
             loop = self.ctx.loops[-1]
             out = []
-            for ln in loop.get("before_continue", []):
-                out.append((depth, ln, line))
             for ln in loop.get("continue_lines", []):
-                out.append((depth, ln, line))
+                out.append(tabbed(depth, ln, line))
             out.append((depth, "continue", line))
             return out
         elif isinstance(s, tf.ReturnStatement):
@@ -90,7 +95,7 @@ class StmtGen(ExprGen):
         else:
             raise self.err(s, f"unsupported statement {type(s).__name__}", "")
         out = self._flush(depth, line)
-        out.extend((depth, b, line) for b in body)
+        out.extend(tabbed(depth, b, line) for b in body)
         return out
 
     # -- assignments ---------------------------------------------------------------------------
@@ -273,7 +278,7 @@ class StmtGen(ExprGen):
             pre = list(self.ctx.pre)
             self.ctx.pre.clear()
             out.append((depth, "while True:", line))
-            out.extend((depth + 1, p, line) for p in pre)
+            out.extend(tabbed(depth + 1, p, line) for p in pre)
             out.append((depth + 1, f"if not {c.code}:", line))
             out.append((depth + 2, "break", line))
         else:
@@ -290,14 +295,14 @@ class StmtGen(ExprGen):
         c = self.cond(s.expression)
         pre = list(self.ctx.pre)
         self.ctx.pre.clear()
-        check = [*pre, f"if {c.code}: break"]
+        check = [*pre, f"if {c.code}:", "\tbreak"]
         out.append((depth, "while True:", line))
         self.ctx.loops.append({"continue_lines": check})
         try:
             out.extend(self.block(s.statements, depth + 1))
         finally:
             self.ctx.loops.pop()
-        out.extend((depth + 1, p, line) for p in check)
+        out.extend(tabbed(depth + 1, p, line) for p in check)
         return out
 
 

@@ -1,0 +1,68 @@
+"""Load-time errors name file:line, the construct and what to do."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from fakes.softplc import PlcLoadError, load_project
+from tests.unit.softplc.stproj import Pou, run_main, write_project
+
+# In the generated MAIN.TcPOU the declaration starts at line 4, so the body starts at line 12.
+DECL = "VAR\n    n : INT;\n    f : LREAL;\n    b : BOOL;\n    s : STRING;\nEND_VAR"
+BODY_LINE = 12
+
+
+@pytest.mark.parametrize(
+    ("body", "message"),
+    [
+        ("n := nUnknown + 1;", r"undeclared name nUnknown"),
+        ("n := f;", r"assignment to n: cannot convert LREAL to INT \(use LREAL_TO_INT"),
+        ("n := b;", r"cannot convert BOOL to INT \(use BOOL_TO_INT\)"),
+        ("b := n;", r"cannot convert INT to BOOL"),
+        ("s := n;", r"cannot convert INT to STRING"),
+        ("IF n THEN n := 1; END_IF", r"condition of type INT"),
+        ("n := F_Missing(3);", r"undeclared name F_Missing"),
+        ("n := SQRT(1.0, 2.0);", r"SQRT takes 1 argument"),
+        ("n := 70000;", r"the constant 70000 is outside -32768\.\.32767"),
+        ("f := b + 1;", r"arithmetic \+ on BOOL"),
+        ("n := n.q;", r"\.q on INT"),
+        ("EXIT;", r"EXIT outside a loop"),
+    ],
+)
+def test_semantic_errors_carry_file_line_and_hint(tmp_path: Path, body: str, message: str) -> None:
+    with pytest.raises(PlcLoadError, match=rf"^MAIN\.TcPOU:{BODY_LINE}: .*{message}"):
+        run_main(tmp_path, DECL, body)
+
+
+def test_syntax_error_names_the_line(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=rf"MAIN\.TcPOU:{BODY_LINE + 1}: syntax error"):
+        run_main(tmp_path, DECL, "n := 1;\nn := * 2;")
+
+
+def test_unknown_type_names_the_declaration_line(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:7: unknown type ST_Nope"):
+        run_main(tmp_path, "VAR\n    n : INT;\n    st : ST_Nope;\nEND_VAR", "")
+
+
+def test_missing_file_and_task_problems(tmp_path: Path) -> None:
+    proj = write_project(tmp_path, Pou("PROGRAM MAIN\nVAR\n    n : INT;\nEND_VAR", ""),
+                         tasks=[("PlcTask", 1000, ["PRG_Missing"])])  # fmt: skip
+    with pytest.raises(PlcLoadError, match=r"PlcTask calls PRG_Missing, which is not a PROGRAM"):
+        load_project(proj)
+    (tmp_path / "POUs" / "MAIN.TcPOU").unlink()
+    with pytest.raises(PlcLoadError, match=r"names a missing file"):
+        load_project(proj)
+
+
+def test_unsupported_construct_is_reported(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"JMP and labels are not supported"):
+        run_main(tmp_path, DECL, "JMP lbl;\nlbl: n := 1;")
+
+
+def test_missing_library_is_named_when_a_name_is_unresolved(tmp_path: Path) -> None:
+    proj = write_project(tmp_path, Pou("PROGRAM MAIN\n" + DECL, "n := F_FromLib(1);"),
+                         libraries=["Tc2_Standard", "Tc2_Utilities"])  # fmt: skip
+    with pytest.raises(PlcLoadError, match=r"undeclared name F_FromLib.*Tc2_Utilities"):
+        load_project(proj)
