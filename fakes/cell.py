@@ -159,7 +159,7 @@ class Cell:
         self.plant.estop(pressed)
 
     def clear_faults(self) -> None:
-        """Remove injected sensor and drive faults (the E-stop is released with estop(False))."""
+        """Remove injected sensor and drive faults and release the E-stop (shifts stay)."""
         self.plant.clear_faults()
 
 

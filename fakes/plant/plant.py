@@ -144,10 +144,16 @@ class Plant:
         self.outputs.estop_ok = not pressed
 
     def clear_faults(self) -> None:
-        """Remove every injected cause (sensor, drives); the PLC still resets faulted drives."""
+        """Remove every injected cause: sensor fault, drive faults, a pressed E-stop.
+
+        The PLC still has to reset faulted drives; a surface shift stays (it is a change of the
+        workpiece, not a fault).
+        """
         self.sensor.clear_fault()
         for d in self.drives:
             d.clear_fault()
+        if self._estop_pressed:
+            self.estop(False)
 
     def _drive(self, axis: int) -> Drive:
         if not 1 <= axis <= len(self.drives):

@@ -101,7 +101,8 @@ def test_estop_removes_drive_power_after_the_sto_delay() -> None:
     for _ in range(3):
         plant.step(CYCLE_S)
     assert all(d.state is DriveState.FAULT for d in plant.drives)
-    plant.estop(False)
+    plant.clear_faults()  # releasing the E-stop is part of clearing injected faults
+    assert plant.outputs.estop_ok is True
     assert all(d.power_ok for d in plant.drives)
 
 
