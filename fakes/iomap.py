@@ -6,11 +6,12 @@ links, ``{plant: axis1.statusword, plc: 'GVL_IO.aAxisIn[1].nStatusword'}``, and 
 follows from the plant signal: drive feedback, sensor values and the E-stop chain go to the PLC
 (``%I*`` variables), drive commands come from it (``%Q*`` variables).
 
-Binding resolves every link once, through ``Runtime.accessor(name)``, into plain
-(getter/setter, record, attribute) triples, so a cycle's copy is a short loop of attribute
-accesses. When the runtime exposes its program model, binding also checks what TwinCAT checks
-when linking: the variable is in the process image with the right direction, and its size
-matches the channel's.
+Binding resolves every link once. With the runtime's program model, it checks what TwinCAT
+checks when linking (the variable is in the process image, in the channel's direction, with the
+channel's size) and resolves the variable to its place in the runtime's ``instances`` (declared
+names, flat array indexes, as ``fakes.softplc.model`` documents the values), so a cycle's copy
+is one generated function of plain attribute assignments. Without a model it goes through
+``Runtime.accessor(name)`` (getter/setter closures) instead.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from fakes.config import ConfigError, read_yaml
 from fakes.plant import Plant
 from fakes.softplc import model as m
 
-# Plant signal -> (IEC type the channel has, True when it goes to the PLC).
+# Plant signal name -> IEC type of the channel (what a linked variable's size must match).
 _FT_CHANNELS = {
     "fx": "DINT",
     "fy": "DINT",
@@ -266,6 +267,8 @@ def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> tupl
             f"{link.where}: {link.plc} is {m.type_name(t)} ({size} bytes); "
             f"{link.plant} is {channel.iec_type} ({expected} bytes)"
         )
+    if not decl.name.isidentifier():  # pragma: no cover - ST identifiers always are
+        raise IoMapError(f"{link.where}: {decl.name!r} is not an identifier")
     return root_name, f".{decl.name}{py_path}"
 
 
@@ -308,6 +311,8 @@ def _member_path(
             found = next((d for d in members if d.name.lower() == member.lower()), None)
             if found is None:
                 raise IoMapError(f"{link.where}: {link.plc}: no member {member!r}")
+            if not found.name.isidentifier():  # pragma: no cover - ST identifiers always are
+                raise IoMapError(f"{link.where}: {found.name!r} is not an identifier")
             py.append(f".{found.name}")
             t = found.type
             continue
