@@ -1,0 +1,213 @@
+"""Port 851 services and notification batching, without sockets (a recording connection)."""
+
+from __future__ import annotations
+
+import itertools
+import struct
+from typing import Any, cast
+
+import pytest
+
+from fakes.ads import entries
+from fakes.ads.codec import (
+    AddNotificationRequest,
+    AmsHeader,
+    DeleteNotificationRequest,
+    ReadRequest,
+    ReadWriteRequest,
+    Request,
+    WriteRequest,
+    decode_add_notification,
+    decode_data_response,
+    decode_notification,
+    decode_packet,
+    decode_result,
+    parse_net_id,
+)
+from fakes.ads.constants import Command, TransMode
+from fakes.ads.plc_port import PlcPort
+from fakes.ads.transport import Connection
+from tests.unit.ads.double import SYMBOLS, DoubleImage
+
+SERVER = parse_net_id("5.1.1.1.1.1")
+CLIENT = parse_net_id("10.0.0.2.1.1")
+_ids = itertools.count(1)
+
+
+class RecordingConn:
+    def __init__(self, accept: bool = True) -> None:
+        self.id = next(_ids)
+        self.closed = False
+        self.frames: list[bytes] = []
+        self.accept = accept
+
+    def send(self, frame: bytes) -> bool:
+        if not self.accept:
+            self.closed = True
+            return False
+        self.frames.append(frame)
+        return True
+
+
+def _call(port: PlcPort, conn: RecordingConn, command: int, request: Request) -> bytes:
+    header = AmsHeader(SERVER, 851, CLIENT, 30000, command, 4, 0, 0, 1)
+    return port.handle(cast(Connection, conn), header, request)
+
+
+def _rw(port: PlcPort, conn: RecordingConn, ig: int, io: int, n: int, data: bytes) -> Any:
+    return decode_data_response(
+        _call(port, conn, Command.READ_WRITE, ReadWriteRequest(ig, io, n, data))
+    )
+
+
+@pytest.fixture
+def port() -> PlcPort:
+    return PlcPort(DoubleImage(), SERVER, 851)
+
+
+def test_value_by_name_and_symbol_version(port: PlcPort) -> None:
+    conn = RecordingConn()
+    port.image.write_bytes(0x4040, 4, struct.pack("<d", 6.5))
+    assert _rw(port, conn, 0xF004, 0, 8, b"GVL_Test.fValue\0") == (0, struct.pack("<d", 6.5))
+    assert _rw(port, conn, 0xF004, 0, 8, b"GVL_Test.nope\0") == (0x710, b"")
+    assert decode_data_response(_call(port, conn, Command.READ, ReadRequest(0xF008, 0, 1))) == (
+        0,
+        b"\x01",
+    )
+
+
+def test_upload_info_matches_the_uploads(port: PlcPort) -> None:
+    conn = RecordingConn()
+    read = lambda ig, n: decode_data_response(  # noqa: E731
+        _call(port, conn, Command.READ, ReadRequest(ig, 0, n))
+    )
+    _, info = read(0xF00F, 64)
+    n_sym, sym_bytes, n_dt, dt_bytes, _, _ = struct.unpack("<6I", info)
+    assert n_sym == len(SYMBOLS)
+    _, symbols = read(0xF00B, sym_bytes)
+    assert len(symbols) == sym_bytes
+    assert [s.name for s in entries.decode_symbol_table(symbols, n_sym)] == [
+        s.name for s in SYMBOLS
+    ]
+    _, types = read(0xF00E, dt_bytes)
+    assert len(types) == dt_bytes and n_dt == 3
+    assert read(0xF00B, sym_bytes - 1) == (0x705, b"")
+    assert read(0xF00C, 8)[1] == struct.pack("<II", n_sym, sym_bytes)
+
+
+def test_refusals(port: PlcPort) -> None:
+    conn, other = RecordingConn(), RecordingConn()
+    write = lambda ig, io, d: decode_result(  # noqa: E731
+        _call(port, conn, Command.WRITE, WriteRequest(ig, io, d))
+    )
+    assert write(0xF00B, 0, b"x") == 0x701  # the symbol table is read-only
+    assert write(0x1234, 0, b"x") == 0x702
+    assert write(0xF005, 99, b"x") == 0x710  # no such handle
+    _, raw = _rw(port, conn, 0xF003, 0, 4, b"GVL_Test.nCounter")
+    handle = struct.unpack("<I", raw)[0]
+    assert write(0xF005, handle, b"\0" * 5) == 0x705  # longer than the UDINT
+    # Another client cannot release this client's handle.
+    other_release = _call(port, other, Command.WRITE, WriteRequest(0xF006, 0, raw))
+    assert decode_result(other_release) == 0x710
+    assert write(0xF006, 0, raw) == 0
+    assert _rw(port, conn, 0xF003, 0, 2, b"GVL_Test.nCounter") == (0x705, b"")
+    assert _rw(port, conn, 0x4040, 0, 4, b"") == (0x701, b"")
+
+
+def test_sum_read_write_and_handles(port: PlcPort) -> None:
+    conn = RecordingConn()
+    names = [b"GVL_Test.nCounter\0", b"GVL_Test.missing\0"]
+    items = [(0xF003, 0, 4, n) for n in names]
+    result, data = _rw(port, conn, 0xF082, 2, 64, entries.encode_sum_read_write(items))
+    assert result == 0
+    (e1, l1), (e2, l2) = struct.unpack_from("<II", data), struct.unpack_from("<II", data, 8)
+    assert (e1, l1, e2, l2) == (0, 4, 0x710, 0)
+    assert len(data) == 16 + 4
+    writes = [(0x4040, 0, b"\x05\0\0\0"), (0x4040, 1000, b"\0")]
+    result, codes = _rw(port, conn, 0xF081, 2, 8, entries.encode_sum_write(writes))
+    assert struct.unpack("<II", codes) == (0, 0x703)
+    assert _rw(port, conn, 0xF080, 5, 100, b"short") == (0x706, b"")
+
+
+def _add(port: PlcPort, conn: RecordingConn, mode: int, cycle_100ns: int, delay_100ns: int) -> int:
+    request = AddNotificationRequest(0x4040, 0, 4, mode, delay_100ns, cycle_100ns)
+    result, handle = decode_add_notification(_call(port, conn, Command.ADD_NOTIFICATION, request))
+    assert result == 0
+    return handle
+
+
+def _run(port: PlcPort, cycles: range) -> None:
+    for k in cycles:
+        cast(DoubleImage, port.image).tick()
+        port.notifications.sample(k * 1_000_000, 1000 + k * 10_000)
+
+
+def test_cyclic_samples_batch_until_max_delay(port: PlcPort) -> None:
+    conn = RecordingConn()
+    handle = _add(port, conn, TransMode.SERVERCYCLE, 10_000, 50_000)  # 1 ms cycle, 5 ms delay
+    _run(port, range(1, 12))
+    # Samples 1..6 go in one frame when the first one's 5 ms delay runs out at cycle 6; the
+    # next batch starts at 7 and is due at 12.
+    assert len(conn.frames) == 1
+    _run(port, range(12, 13))
+    assert len(conn.frames) == 2
+    assert len(decode_notification(decode_packet(conn.frames[1][6:]).data)) == 6
+    packet = decode_packet(conn.frames[0][6:])
+    assert packet.header.source_port == 851
+    assert (packet.header.target_net_id, packet.header.target_port) == (CLIENT, 30000)
+    stamps = decode_notification(packet.data)
+    assert [struct.unpack("<I", s.samples[0][1])[0] for s in stamps] == [1, 2, 3, 4, 5, 6]
+    assert {s.samples[0][0] for s in stamps} == {handle}
+    assert [s.filetime for s in stamps] == [1000 + k * 10_000 for k in range(1, 7)]
+
+
+def test_on_change_sends_first_and_changes_only(port: PlcPort) -> None:
+    conn = RecordingConn()
+    image = cast(DoubleImage, port.image)
+    request = AddNotificationRequest(0x4040, 24, 2, TransMode.SERVERONCHA, 0, 0)
+    decode_add_notification(_call(port, conn, Command.ADD_NOTIFICATION, request))
+    for k in range(10):
+        if k == 5:
+            image.write_bytes(0x4040, 24, b"\x07\x00")
+        port.notifications.sample(k * 1_000_000, k)
+    values = [decode_notification(decode_packet(f[6:]).data)[0].samples[0][1] for f in conn.frames]
+    assert values == [b"\0\0", b"\x07\0"]
+
+
+def test_delete_and_bad_notifications(port: PlcPort) -> None:
+    conn, other = RecordingConn(), RecordingConn()
+    handle = _add(port, conn, TransMode.SERVERCYCLE, 0, 0)
+    bad_mode = AddNotificationRequest(0x4040, 0, 4, TransMode.CLIENTCYCLE, 0, 0)
+    assert decode_add_notification(_call(port, conn, Command.ADD_NOTIFICATION, bad_mode)) == (
+        0x713,
+        0,
+    )
+    too_long = AddNotificationRequest(0x4040, 120, 64, TransMode.SERVERCYCLE, 0, 0)
+    assert decode_add_notification(_call(port, conn, Command.ADD_NOTIFICATION, too_long))[0] == (
+        0x705
+    )
+    delete = DeleteNotificationRequest(handle)
+    assert decode_result(_call(port, other, Command.DELETE_NOTIFICATION, delete)) == 0x714
+    assert decode_result(_call(port, conn, Command.DELETE_NOTIFICATION, delete)) == 0
+    assert decode_result(_call(port, conn, Command.DELETE_NOTIFICATION, delete)) == 0x714
+
+
+def test_full_client_queue_is_dropped_not_waited_for(port: PlcPort) -> None:
+    stuck = RecordingConn(accept=False)
+    _add(port, stuck, TransMode.SERVERCYCLE, 0, 0)
+    _run(port, range(1, 5))
+    assert port.notifications.stats.frames_dropped == 1
+    assert len(port.notifications) == 0  # the closed client's subscriptions are gone
+
+
+def test_sum_add_and_delete_notifications(port: PlcPort) -> None:
+    conn = RecordingConn()
+    note = struct.pack("<IIIIII16s", 0x4040, 0, 4, TransMode.SERVERCYCLE, 0, 0, bytes(16))
+    bad = struct.pack("<IIIIII16s", 0x9999, 0, 4, TransMode.SERVERCYCLE, 0, 0, bytes(16))
+    result, data = _rw(port, conn, 0xF085, 2, 16, note + bad)
+    (r1, h1), (r2, _) = struct.unpack_from("<II", data), struct.unpack_from("<II", data, 8)
+    assert (result, r1, r2) == (0, 0, 0x702)
+    assert _rw(port, conn, 0xF086, 2, 8, struct.pack("<II", h1, 12345)) == (
+        0,
+        struct.pack("<II", 0, 0x714),
+    )
