@@ -4,5 +4,11 @@ from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
 from fakes.softplc.library import Library, register_library
 from fakes.softplc.runtime import Runtime, load_project
 
-__all__ = ["Library", "PlcLoadError", "PlcRuntimeError", "Runtime", "load_project",
-           "register_library"]
+__all__ = [
+    "Library",
+    "PlcLoadError",
+    "PlcRuntimeError",
+    "Runtime",
+    "load_project",
+    "register_library",
+]

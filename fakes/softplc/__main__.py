@@ -14,8 +14,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fakes.softplc", description=__doc__)
     ap.add_argument("project", help="the .plcproj to load")
     ap.add_argument("--cycles", type=int, default=1, help="base ticks to run (default 1)")
-    ap.add_argument("--watch", nargs="*", default=[], metavar="NAME",
-                    help="full paths to print after the run (MAIN.stPoint.fZ, MAIN.aBuf[-2])")
+    ap.add_argument(
+        "--watch",
+        nargs="*",
+        default=[],
+        metavar="NAME",
+        help="full paths to print after the run (MAIN.stPoint.fZ, MAIN.aBuf[-2])",
+    )
     ap.add_argument("--json", action="store_true", help="print one JSON object {NAME: value}")
     ap.add_argument("--dump-python", action="store_true", help="print the generated Python")
     args = ap.parse_args(argv)

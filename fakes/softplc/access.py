@@ -40,8 +40,9 @@ def _members(t: Any, model: ProgramModel) -> list[Any]:
     if isinstance(t, PouType):
         out = []
         if t.extends:
-            base = next((v for k, v in model.data_types.items() if k.lower() ==
-                         t.extends.lower()), None)  # fmt: skip
+            base = next(
+                (v for k, v in model.data_types.items() if k.lower() == t.extends.lower()), None
+            )
             if base is not None:
                 out.extend(_members(base, model))
         return out + [v for v in t.vars if v.section not in (VarSection.TEMP, VarSection.STAT)]
@@ -116,10 +117,7 @@ class Accessors:
         if root is None or len(parts) < 2:
             raise KeyError(f"{path}: no GVL or PROGRAM named {parts[0]!r}")
         obj, desc = root
-        if isinstance(desc, tuple):
-            members = desc[1].vars
-        else:
-            members = _members(desc, self.model)
+        members = desc[1].vars if isinstance(desc, tuple) else _members(desc, self.model)
         # steps: ("attr", name) or ("idx", flat index); evaluated against live objects
         steps: list[tuple[str, Any]] = []
         t: Any = None
@@ -156,8 +154,9 @@ class Accessors:
         return getter, setter, t
 
 
-def _compile_steps(root: Any, steps: list[tuple[str, Any]], t: Any, path: str,
-                   model: ProgramModel) -> tuple[Getter, Setter]:  # fmt: skip
+def _compile_steps(
+    root: Any, steps: list[tuple[str, Any]], t: Any, path: str, model: ProgramModel
+) -> tuple[Getter, Setter]:
     *head, last = steps
 
     def parent() -> Any:
@@ -183,7 +182,7 @@ def _compile_steps(root: Any, steps: list[tuple[str, Any]], t: Any, path: str,
     tt = unalias(t)
 
     def setter(value: Any) -> None:
-        if isinstance(tt, (StructType, PouType)) or isinstance(tt, ArrayType):
+        if isinstance(tt, (StructType, PouType, ArrayType)):
             _assign_aggregate(getter(), tt, value, path, model)
             return
         v = check_value(value, tt, path)

@@ -69,8 +69,18 @@ def _float_type(a: Ex) -> Any:
     return REAL if unalias(a.type) is REAL else LREAL
 
 
-_MATH = {"SQRT": "_sqrt", "EXP": "_exp", "LN": "_ln", "LOG": "_log10", "SIN": "_sin",
-         "COS": "_cos", "TAN": "_tan", "ASIN": "_asin", "ACOS": "_acos", "ATAN": "_atan"}  # fmt: skip
+_MATH = {
+    "SQRT": "_sqrt",
+    "EXP": "_exp",
+    "LN": "_ln",
+    "LOG": "_log10",
+    "SIN": "_sin",
+    "COS": "_cos",
+    "TAN": "_tan",
+    "ASIN": "_asin",
+    "ACOS": "_acos",
+    "ATAN": "_atan",
+}
 
 
 def _math(name: str) -> Handler:
@@ -120,9 +130,9 @@ def _common(g: ExprGen, args: list[Ex], node: Any, name: str) -> Any:
             out = LREAL if LREAL in (unalias(out), unalias(a.type)) else REAL
         elif is_intlike(out) and is_intlike(a.type):
             out = result_int_type(t, a)
-        elif is_time(out) and unalias(out) is unalias(a.type):
-            pass
-        elif is_string(out) and is_string(a.type):
+        elif (is_time(out) and unalias(out) is unalias(a.type)) or (
+            is_string(out) and is_string(a.type)
+        ):
             pass
         else:
             raise g.err(node, f"{name} of {out.name} and {a.type.name}", "")
@@ -136,8 +146,12 @@ def _minmax(g: ExprGen, args: list[Ex], node: Any) -> Ex:
         raise g.err(node, "MIN/MAX need at least two arguments", "")
     t = _common(g, args, node, "MIN/MAX")
     fn = "min" if "MIN" in str(node.name).upper() else "max"
-    return Ex(f"{fn}({', '.join(a.code for a in args)})", t,
-              lit=all(a.lit for a in args), exact=all(a.exact for a in args))  # fmt: skip
+    return Ex(
+        f"{fn}({', '.join(a.code for a in args)})",
+        t,
+        lit=all(a.lit for a in args),
+        exact=all(a.exact for a in args),
+    )
 
 
 @builtin("LIMIT")
@@ -145,8 +159,7 @@ def _limit(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 3, node, "LIMIT")
     mn, val, mx = args
     t = _common(g, args, node, "LIMIT")
-    return Ex(f"min(max({val.code}, {mn.code}), {mx.code})", t,
-              exact=all(a.exact for a in args))  # fmt: skip
+    return Ex(f"min(max({val.code}, {mn.code}), {mx.code})", t, exact=all(a.exact for a in args))
 
 
 @builtin("SEL")
@@ -155,8 +168,11 @@ def _sel(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     if not is_bool(args[0].type):
         raise g.err(node, "SEL selector must be BOOL", "")
     t = _common(g, args[1:], node, "SEL")
-    return Ex(f"({args[2].code} if {args[0].code} else {args[1].code})", t,
-              exact=args[1].exact and args[2].exact)  # fmt: skip
+    return Ex(
+        f"({args[2].code} if {args[0].code} else {args[1].code})",
+        t,
+        exact=args[1].exact and args[2].exact,
+    )
 
 
 @builtin("MUX")
@@ -167,8 +183,11 @@ def _mux(g: ExprGen, args: list[Ex], node: Any) -> Ex:
         raise g.err(node, "MUX selector must be an integer", "")
     t = _common(g, args[1:], node, "MUX")
     vals = ", ".join(a.code for a in args[1:])
-    return Ex(f"({vals},)[_ix({args[0].code}, 0, {len(args) - 2})]", t,
-              exact=all(a.exact for a in args[1:]))  # fmt: skip
+    return Ex(
+        f"({vals},)[_ix({args[0].code}, 0, {len(args) - 2})]",
+        t,
+        exact=all(a.exact for a in args[1:]),
+    )
 
 
 def _shift(name: str) -> Handler:
@@ -291,15 +310,18 @@ def _ref_of(g: ExprGen, a: Ex, node: Any, name: str) -> str:
     if holder is not None and not _scalar(t):
         return a.code
     if holder is not None:
-        return holder.code
+        return str(holder.code)
     if not _scalar(t):
         return a.code
     ref = a.extra.get("ref")
     if ref is None:
-        raise g.err(node, f"{name} of {getattr(node, 'name', '')} argument that is not a variable "
-                    "of an instance, a GVL or an array/struct element",
-                    "locals of FUNCTIONs and METHODs cannot be referenced here; "
-                    "move the variable into the FB or a GVL")  # fmt: skip
+        raise g.err(
+            node,
+            f"{name} of {getattr(node, 'name', '')} argument that is not a variable "
+            "of an instance, a GVL or an array/struct element",
+            "locals of FUNCTIONs and METHODs cannot be referenced here; "
+            "move the variable into the FB or a GVL",
+        )
     return str(ref)
 
 
@@ -343,9 +365,11 @@ def conversion(name: str) -> Callable[[ExprGen, Ex, Any], Ex] | None:
     if m is None:
         return None
     src_name, dst_name = m.group(1), m.group(2)
-    dst: Any = StringType(255) if dst_name == "STRING" else ELEMENTARY[
-        ELEMENTARY_ALIASES.get(dst_name, dst_name)
-    ]
+    dst: Any = (
+        StringType(255)
+        if dst_name == "STRING"
+        else ELEMENTARY[ELEMENTARY_ALIASES.get(dst_name, dst_name)]
+    )
 
     def conv(g: ExprGen, a: Ex, node: Any) -> Ex:
         if src_name is not None:

@@ -30,16 +30,19 @@ class Calls:
         name_node = node.name
         if isinstance(name_node, tf.SimpleVariable) and not name_node.dereferenced:
             key = str(name_node.name).upper()
-            if g.ctx.locals.get(key.lower()) is None and (
-                g.ctx.owner is None or g.ctx.owner.find_var(key) is None
-            ):
-                if key in BUILTINS or conversion(key) is not None:
-                    if self.pc.user_function(key) is None:
-                        return Ex(key, None, kind="builtin")
-        if isinstance(name_node, tf.SimpleVariable) and name_node.dereferenced:
-            if str(name_node.name).upper() == "SUPER":
-                ex = g.name("SUPER", name_node)
-                return Ex("self", ex.type, kind="super_body", extra=ex.extra)
+            shadowed = g.ctx.locals.get(key.lower()) is not None or (
+                g.ctx.owner is not None and g.ctx.owner.find_var(key) is not None
+            )
+            builtin = key in BUILTINS or conversion(key) is not None
+            if not shadowed and builtin and self.pc.user_function(key) is None:
+                return Ex(key, None, kind="builtin")
+        if (
+            isinstance(name_node, tf.SimpleVariable)
+            and name_node.dereferenced
+            and str(name_node.name).upper() == "SUPER"
+        ):
+            ex = g.name("SUPER", name_node)
+            return Ex("self", ex.type, kind="super_body", extra=ex.extra)
         return g._expr(name_node)
 
     def call_expr(self, g: ExprGen, node: Any) -> Ex:
@@ -57,8 +60,11 @@ class Calls:
         if c.kind == "method":
             return self.invoke(g, c.extra["callable"], c.extra, node)
         if c.kind in ("pou", "place", "value", "super_body"):
-            raise g.err(node, f"{node.name} is called inside an expression",
-                        "call function blocks and programs as statements")  # fmt: skip
+            raise g.err(
+                node,
+                f"{node.name} is called inside an expression",
+                "call function blocks and programs as statements",
+            )
         raise g.err(node, f"{node.name} is not callable", "")
 
     def call_stmt(self, g: ExprGen, node: Any) -> list[str]:
@@ -78,9 +84,14 @@ class Calls:
             info = c.extra["pou"]
             return self.fb_call(g, f"P_{info.name}", info, node)
         t = unalias(c.type)
-        if isinstance(t, PouType) and t.kind in (PouKind.FUNCTION_BLOCK, PouKind.PROGRAM) and c.kind in (
-            "place",
-            "value",
+        if (
+            isinstance(t, PouType)
+            and t.kind in (PouKind.FUNCTION_BLOCK, PouKind.PROGRAM)
+            and c.kind
+            in (
+                "place",
+                "value",
+            )
         ):
             return self.fb_call(g, c.code, self.pc.pous[t.name.lower()], node)
         raise g.err(node, f"{node.name} is not callable", "")
@@ -102,8 +113,11 @@ class Calls:
 
     def _positional(self, g: ExprGen, p: Any, node: Any) -> Ex:
         if not isinstance(p, tf.InputParameterAssignment) or p.name is not None:
-            raise g.err(node, f"named argument in a call of {node.name}",
-                        "standard functions take positional arguments")  # fmt: skip
+            raise g.err(
+                node,
+                f"named argument in a call of {node.name}",
+                "standard functions take positional arguments",
+            )
         return g.expr(p.value)
 
     def _builtin(self, g: ExprGen, name: str, args: list[Ex], node: Any) -> Ex:
@@ -220,8 +234,11 @@ class Calls:
         for p in node.parameters:
             pname = _pname(p)
             if pname is None:
-                raise g.err(node, f"positional argument in a call of {node.name}",
-                            "function block calls name their inputs (IN := x)")  # fmt: skip
+                raise g.err(
+                    node,
+                    f"positional argument in a call of {node.name}",
+                    "function block calls name their inputs (IN := x)",
+                )
             found = info.find_var(pname)
             if found is None:
                 raise g.err(node, f"{info.name} has no input or output {pname}", "")
@@ -249,8 +266,11 @@ class Calls:
                     post.append(place.store.format(f"{f}.{d.var.name}"))
                 continue
             if sec is not VarSection.INPUT:
-                raise g.err(node, f"{pname} is not a VAR_INPUT of {info.name}",
-                            "only inputs can be set in a call")  # fmt: skip
+                raise g.err(
+                    node,
+                    f"{pname} is not a VAR_INPUT of {info.name}",
+                    "only inputs can be set in a call",
+                )
             val = g.expr(p.value)
             code = g.coerce(val, d.var.type, node, f"input {pname}")
             lines.extend(g.ctx.pre)
@@ -263,8 +283,11 @@ class Calls:
             if d.var.section is VarSection.IN_OUT and not any(
                 (_pname(p) or "").lower() == d.var.name.lower() for p in node.parameters
             ):
-                raise PlcLoadError(g.loc(node), f"VAR_IN_OUT {d.var.name} of {info.name} "
-                                   "must be given in every call", "")  # fmt: skip
+                raise PlcLoadError(
+                    g.loc(node),
+                    f"VAR_IN_OUT {d.var.name} of {info.name} must be given in every call",
+                    "",
+                )
         lines.append(f"{f}._body()")
         lines.extend(post)
         return lines

@@ -141,8 +141,10 @@ def _struct_pairs(node: Any) -> list[tuple[str, Any]] | None:
         return out
     if isinstance(node, tf.ParenthesizedExpression):
         e = node.expr
-        if isinstance(e, tf.BinaryOperation) and str(e.op) == ":=" and isinstance(
-            e.left, tf.SimpleVariable
+        if (
+            isinstance(e, tf.BinaryOperation)
+            and str(e.op) == ":="
+            and isinstance(e.left, tf.SimpleVariable)
         ):
             return [(str(e.left.name), e.right)]
     return None
@@ -169,8 +171,7 @@ class ModuleGen:
 
     def generate(self) -> Emitter:
         pc = self.pc
-        for key, (st, u, decls) in pc.struct_units.items():
-            del key
+        for st, u, _decls in pc.struct_units.values():
             self.gen_struct(st, u.file)
         for info in self._ordered_fbs():
             self.gen_fb(info)
@@ -218,8 +219,11 @@ class ModuleGen:
         return ExprGen(FnCtx(self.pc, file, owner, "init", "__init__"))
 
     def _slots(self, items: list[DeclItem]) -> list[str]:
-        return [py_attr(d.var.name, d.var.source) for d in items
-                if d.var.section not in (VarSection.TEMP, VarSection.STAT)]  # fmt: skip
+        return [
+            py_attr(d.var.name, d.var.source)
+            for d in items
+            if d.var.section not in (VarSection.TEMP, VarSection.STAT)
+        ]
 
     def _set_lines(self, depth: int, items: list[DeclItem]) -> None:
         em = self.em
@@ -283,10 +287,17 @@ class ModuleGen:
             self.pc.extra_names[f"_impl_{info.name}"] = info.impl
             em.emit(2, f"_impl_{info.name}({args})")
         else:
-            body_ci = CallableInfo(info.name, info.file, info.loc,
-                                   [d for d in info.items if d.var.section is VarSection.TEMP],
-                                   info.body, None, pyname="_body", owner=info,
-                                   kind="body")  # fmt: skip
+            body_ci = CallableInfo(
+                info.name,
+                info.file,
+                info.loc,
+                [d for d in info.items if d.var.section is VarSection.TEMP],
+                info.body,
+                None,
+                pyname="_body",
+                owner=info,
+                kind="body",
+            )
             self.gen_body(body_ci, info, 2, temps_only=True)
         for ci in info.methods.values():
             self.gen_callable(ci, info, depth=1)
@@ -343,9 +354,17 @@ class ModuleGen:
                     em.emit(depth + 1, f"return {call}")
                 else:
                     em.emit(depth + 1, "_v = " + call)
-                    code = coerce(Ex("_v", ci.ret_type, exact=False), ci.ret_type, ci.loc,
-                                  "library result", self.pc.pous) if _wrappable(ci.ret_type) \
-                        else "_v"  # fmt: skip
+                    code = (
+                        coerce(
+                            Ex("_v", ci.ret_type, exact=False),
+                            ci.ret_type,
+                            ci.loc,
+                            "library result",
+                            self.pc.pous,
+                        )
+                        if _wrappable(ci.ret_type)
+                        else "_v"
+                    )
                     del g
                     em.emit(depth + 1, f"return {code}")
             else:
@@ -353,8 +372,9 @@ class ModuleGen:
             return
         self.gen_body(ci, owner, depth + 1, temps_only=False)
 
-    def gen_body(self, ci: CallableInfo, owner: PouInfo | None, depth: int,
-                 temps_only: bool) -> None:  # fmt: skip
+    def gen_body(
+        self, ci: CallableInfo, owner: PouInfo | None, depth: int, temps_only: bool
+    ) -> None:
         pc = self.pc
         ctx = FnCtx(pc, ci.file, owner, ci.kind, ci.name)
         ctx.callable = ci
@@ -363,8 +383,9 @@ class ModuleGen:
         prologue: list[tuple[str, SourceLocation | None]] = []
         for d in ci.items:
             if d.var.section is VarSection.STAT:
-                raise PlcLoadError(d.var.source, "VAR_STAT in a FUNCTION or METHOD",
-                                   "use a GVL or an FB variable")  # fmt: skip
+                raise PlcLoadError(
+                    d.var.source, "VAR_STAT in a FUNCTION or METHOD", "use a GVL or an FB variable"
+                )
             py = f"l_{d.var.name}"
             ctx.locals[d.var.name.lower()] = LocalVar(py, d)
         if ci.ret_type is not None:
@@ -377,8 +398,8 @@ class ModuleGen:
             from fakes.softplc.model import VarDecl
 
             prop = owner.find_prop(ci.name) if owner else None
-            rv = DeclItem(VarDecl(ci.name, prop.type if prop else None, VarSection.INPUT,
-                                  source=ci.loc), None)  # type: ignore[arg-type]  # fmt: skip
+            ptype: Any = prop.type if prop else None
+            rv = DeclItem(VarDecl(ci.name, ptype, VarSection.INPUT, source=ci.loc), None)
             ctx.locals[ci.name.lower()] = LocalVar(f"l_{ci.name}", rv)
         for d in ci.items:
             sec = d.var.section

@@ -43,7 +43,7 @@ from fakes.softplc.model import (
 )
 from fakes.softplc.pous import CallableInfo, GvlInfo, PouInfo, PropInfo
 from fakes.softplc.project import SourceUnit
-from fakes.softplc.typesys import NOCONST, INT, Ex, coerce, derives_from, unalias
+from fakes.softplc.typesys import INT, NOCONST, Ex, coerce, derives_from, unalias
 
 _KIND = {
     tf.FunctionBlock: PouKind.FUNCTION_BLOCK,
@@ -73,6 +73,8 @@ class ProjectCompiler:
         self.struct_units: dict[str, tuple[StructType, SourceUnit, Any]] = {}
         self.calls = Calls(self)
         self.layouts: Any = None
+        self.missing_libs: list[str] = []  # referenced libraries the soft PLC does not have
+        self.extra_names: dict[str, Any] = {}  # Python implementations the module refers to
 
     # ==== phase 1 + 2: declarations =============================================================
     def build_model(self) -> ProgramModel:
@@ -114,9 +116,14 @@ class ProjectCompiler:
             attrs = struct_or_fb_attrs(d, u.comments)
             name = str(decl.name)
             if isinstance(decl, (tf.StructureTypeDeclaration, tf.UnionTypeDeclaration)):
-                st = StructType(name, [], attributes=attrs, location=loc,
-                                pack_mode=pack_mode(attrs),
-                                is_union=isinstance(decl, tf.UnionTypeDeclaration))  # fmt: skip
+                st = StructType(
+                    name,
+                    [],
+                    attributes=attrs,
+                    location=loc,
+                    pack_mode=pack_mode(attrs),
+                    is_union=isinstance(decl, tf.UnionTypeDeclaration),
+                )
                 if decl.extends is not None:
                     st.extends = str(decl.extends.interfaces[0])
                 self.types.add(name, st, loc)
@@ -134,8 +141,16 @@ class ProjectCompiler:
         name = str(d.name)
         loc = loc_of(u.file, d)
         attrs = struct_or_fb_attrs(d, u.comments)
-        info = PouInfo(name, kind, u.file, loc, [], getattr(d, "body", None) or u.body,
-                       library=u.library, attributes=attrs)  # fmt: skip
+        info = PouInfo(
+            name,
+            kind,
+            u.file,
+            loc,
+            [],
+            getattr(d, "body", None) or u.body,
+            library=u.library,
+            attributes=attrs,
+        )
         if u.body is not None:
             info.body = u.body
         if name.lower() in self.pous:
@@ -143,8 +158,7 @@ class ProjectCompiler:
         self.pous[name.lower()] = info
         info.pyname = ("F_" if kind is PouKind.FUNCTION else "C_") + name
         if kind is not PouKind.FUNCTION:
-            pt = PouType(name, kind, [], attributes=attrs, location=loc,
-                         pack_mode=pack_mode(attrs))  # fmt: skip
+            pt = PouType(name, kind, [], attributes=attrs, location=loc, pack_mode=pack_mode(attrs))
             ext = getattr(d, "extends", None)
             if ext is not None and kind is not PouKind.INTERFACE:
                 pt.extends = str(ext.interfaces[0])
@@ -198,9 +212,7 @@ class ProjectCompiler:
             if decl.init.value is not None:
                 t.attributes.setdefault("__init", str(decl.init.value.name))
         elif isinstance(t, AliasType):
-            if isinstance(decl, tf.SimpleTypeDeclaration):
-                t.target = self.types.spec(decl.init, loc)  # type: ignore[assignment]
-            elif isinstance(decl, tf.ArrayTypeDeclaration):
+            if isinstance(decl, (tf.SimpleTypeDeclaration, tf.ArrayTypeDeclaration)):
                 t.target = self.types.spec(decl.init, loc)  # type: ignore[assignment]
             elif isinstance(decl, tf.StringTypeDeclaration):
                 t.target = self.types.spec(decl.string_type, loc)  # type: ignore[assignment]
@@ -218,8 +230,7 @@ class ProjectCompiler:
             section, constant = block_section(block)
             if constants_only and not constant:
                 continue
-            items.extend(build_vars(block.items, section, constant, self.types, u.file,
-                                    u.comments))  # fmt: skip
+            items.extend(build_vars(block.items, section, constant, self.types, u.file, u.comments))
         loc = loc_of(u.file, u.gvl_blocks[0]) if u.gvl_blocks else SourceLocation(u.file, 0)
         model = GlobalList(u.name, [d.var for d in items], "qualified_only" in attrs, attrs, loc)
         info = GvlInfo(u.name, u.file, items, model, pyname=f"G_{u.name}")
@@ -253,8 +264,17 @@ class ProjectCompiler:
                 raise PlcLoadError(it.var.source, "VAR_INST", "declare the variable in the FB")
         if info.kind is PouKind.FUNCTION:
             ret = self.types.spec(d.return_type, info.loc) if d.return_type is not None else None
-            fn = CallableInfo(info.name, u.file, info.loc, info.items, info.body, ret,
-                              pyname=info.pyname, impl=info.impl, impl_ctx=info.impl_ctx)  # fmt: skip
+            fn = CallableInfo(
+                info.name,
+                u.file,
+                info.loc,
+                info.items,
+                info.body,
+                ret,
+                pyname=info.pyname,
+                impl=info.impl,
+                impl_ctx=info.impl_ctx,
+            )
             info.func = fn
             return
         assert info.model is not None
@@ -264,11 +284,18 @@ class ProjectCompiler:
             mname = str(mdecl.name)
             loc = loc_of(u.file, mdecl)
             items = self._decl_blocks(mdecl.declarations, u.file, u.comments)
-            ret = (
-                self.types.spec(mdecl.return_type, loc) if mdecl.return_type is not None else None
+            ret = self.types.spec(mdecl.return_type, loc) if mdecl.return_type is not None else None
+            ci = CallableInfo(
+                mname,
+                u.file,
+                loc,
+                items,
+                mbody,
+                ret,
+                pyname=f"_m_{mname.lower()}",
+                owner=info,
+                kind="method",
             )
-            ci = CallableInfo(mname, u.file, loc, items, mbody, ret,
-                              pyname=f"_m_{mname.lower()}", owner=info, kind="method")  # fmt: skip
             if lib is not None:
                 impl = lib.functions.get(f"{info.name}.{mname}".lower())
                 if impl is not None:
@@ -284,23 +311,46 @@ class ProjectCompiler:
                 items = self._decl_blocks(
                     pu.get_decl.declarations if pu.get_decl else [], u.file, u.comments
                 )
-                getter = CallableInfo(pu.name, u.file, loc, items, pu.get_body, ptype,
-                                      pyname=f"_pg_{pu.name.lower()}", owner=info,
-                                      kind="get")  # fmt: skip
+                getter = CallableInfo(
+                    pu.name,
+                    u.file,
+                    loc,
+                    items,
+                    pu.get_body,
+                    ptype,
+                    pyname=f"_pg_{pu.name.lower()}",
+                    owner=info,
+                    kind="get",
+                )
             if pu.set_body is not None or pu.set_decl is not None:
                 items = self._decl_blocks(
                     pu.set_decl.declarations if pu.set_decl else [], u.file, u.comments
                 )
-                setter = CallableInfo(pu.name, u.file, loc, items, pu.set_body, None,
-                                      pyname=f"_ps_{pu.name.lower()}", owner=info,
-                                      kind="set")  # fmt: skip
+                setter = CallableInfo(
+                    pu.name,
+                    u.file,
+                    loc,
+                    items,
+                    pu.set_body,
+                    None,
+                    pyname=f"_ps_{pu.name.lower()}",
+                    owner=info,
+                    kind="set",
+                )
             info.props[pu.name.lower()] = PropInfo(pu.name, ptype, getter, setter, info)
             info.model.properties.append(pu.name)
         for aname, abody, aloc in u.actions:
             info.actions[aname.lower()] = CallableInfo(
-                aname, u.file, aloc, [], abody, None, pyname=f"_a_{aname.lower()}",
-                owner=info, kind="action",
-            )  # fmt: skip
+                aname,
+                u.file,
+                aloc,
+                [],
+                abody,
+                None,
+                pyname=f"_a_{aname.lower()}",
+                owner=info,
+                kind="action",
+            )
 
     def _link_base(self, info: PouInfo) -> None:
         if info.model is None or not info.model.extends:
@@ -310,8 +360,11 @@ class ProjectCompiler:
             ext = ext.split(".", 1)[1]
         base = self.pous.get(ext.lower())
         if base is None or base.kind is not PouKind.FUNCTION_BLOCK:
-            raise PlcLoadError(info.loc, f"{info.name} EXTENDS {info.model.extends}, "
-                               "which is not a FUNCTION_BLOCK", "")  # fmt: skip
+            raise PlcLoadError(
+                info.loc,
+                f"{info.name} EXTENDS {info.model.extends}, which is not a FUNCTION_BLOCK",
+                "",
+            )
         info.base = base
         info.model.extends = base.name
         depth = 0
@@ -319,9 +372,15 @@ class ProjectCompiler:
         while cur is not None:
             if cur is info or depth > 32:
                 raise PlcLoadError(info.loc, f"{info.name} inherits from itself", "")
-            cur = cur.base if cur.base else (
-                self.pous.get(cur.model.extends.lower()) if cur.model and cur.model.extends
-                else None)  # fmt: skip
+            cur = (
+                cur.base
+                if cur.base
+                else (
+                    self.pous.get(cur.model.extends.lower())
+                    if cur.model and cur.model.extends
+                    else None
+                )
+            )
             depth += 1
 
     # ==== constants ==============================================================================
@@ -361,8 +420,10 @@ class ProjectCompiler:
         t = unalias(d.var.type)
         if is_float(t) and isinstance(v, (int, float)) and not isinstance(v, bool):
             return round_f32(float(v)) if t.name == "REAL" else float(v)
-        if isinstance(t, (ElementaryType, EnumType)) and isinstance(v, int) and not isinstance(
-            v, bool
+        if (
+            isinstance(t, (ElementaryType, EnumType))
+            and isinstance(v, int)
+            and not isinstance(v, bool)
         ):
             if isinstance(t, ElementaryType) and t.kind.value in ("signed", "unsigned"):
                 return wrap_value(v, t)
@@ -395,7 +456,7 @@ class ProjectCompiler:
             v = self.const_of(d0)
             if v is not NOCONST:
                 return v
-        for g, d in self.global_vars.get(key, []):
+        for _gvl, d in self.global_vars.get(key, []):
             if d.var.constant:
                 v = self.const_of(d)
                 if v is not NOCONST:
@@ -412,12 +473,14 @@ class ProjectCompiler:
 
     def global_name(self, g: ExprGen, name: str, node: Any) -> Ex:
         key = name.lower()
-        cands = [
-            (gi, d) for gi, d in self.global_vars.get(key, []) if not gi.model.qualified_only
-        ]
+        cands = [(gi, d) for gi, d in self.global_vars.get(key, []) if not gi.model.qualified_only]
         if len(cands) > 1:
-            raise g.err(node, f"{name} is declared in several global lists "
-                        f"({', '.join(c[0].name for c in cands)})", "qualify it: GVL.name")  # fmt: skip
+            raise g.err(
+                node,
+                f"{name} is declared in several global lists "
+                f"({', '.join(c[0].name for c in cands)})",
+                "qualify it: GVL.name",
+            )
         if cands:
             gi, d = cands[0]
             return self.gvl_var_ex(g, gi, d)
@@ -427,23 +490,30 @@ class ProjectCompiler:
         pou = self.pous.get(key)
         if pou is not None:
             if pou.kind is PouKind.PROGRAM:
-                return Ex(f"P_{pou.name}", pou.model, kind="place", extra={"inside": True},
-                          decl=None)  # fmt: skip
+                return Ex(
+                    f"P_{pou.name}", pou.model, kind="place", extra={"inside": True}, decl=None
+                )
             return Ex(pou.pyname, None, kind="pou", extra={"pou": pou})
         t = self.types.types.get(key)
         if isinstance(t, EnumType):
             return Ex(name, t, kind="ns_enum", extra={"enum": t})
         if key in self.libs:
             return Ex(name, None, kind="ns_lib")
-        vals = [(et, v) for et, v in self.enum_values.get(key, [])
-                if "qualified_only" not in et.attributes]  # fmt: skip
+        vals = [
+            (et, v)
+            for et, v in self.enum_values.get(key, [])
+            if "qualified_only" not in et.attributes
+        ]
         if vals:
             et, v = vals[0]
             return Ex(repr(v), et, const=v)
         quals = [gi.name for gi, _ in self.global_vars.get(key, [])]
         if quals:
-            raise g.err(node, f"{name} must be qualified", f"write {quals[0]}.{name} "
-                        "(the list has {attribute 'qualified_only'})")  # fmt: skip
+            raise g.err(
+                node,
+                f"{name} must be qualified",
+                f"write {quals[0]}.{name} (the list has {{attribute 'qualified_only'}})",
+            )
         qenum = [et.name for et, _ in self.enum_values.get(key, [])]
         if qenum:
             raise g.err(node, f"{name} must be qualified", f"write {qenum[0]}.{name}")
@@ -453,8 +523,6 @@ class ProjectCompiler:
             hint += f" (the project references {', '.join(missing)}, which the soft PLC lacks)"
         raise g.err(node, f"undeclared name {name}", hint)
 
-    missing_libs: list[str] = []
-
     def gvl_var_ex(self, g: ExprGen, gi: GvlInfo, d: DeclItem) -> Ex:
         var = d.var
         if var.constant:
@@ -462,8 +530,14 @@ class ProjectCompiler:
             if cv is not NOCONST:
                 return Ex(repr(cv), var.type, const=cv, decl=var)
         code = f"{gi.pyname}.{var.name}"
-        ex = Ex(code, var.type, store=f"{code} = {{}}", decl=var, kind="place",
-                extra={"ref": f"_AttrRef({gi.pyname}, {var.name!r})"})  # fmt: skip
+        ex = Ex(
+            code,
+            var.type,
+            store=f"{code} = {{}}",
+            decl=var,
+            kind="place",
+            extra={"ref": f"_AttrRef({gi.pyname}, {var.name!r})"},
+        )
         return g.auto_deref(ex)
 
     def gvl_member(self, g: ExprGen, gi: GvlInfo, name: str, node: Any) -> Ex:

@@ -188,7 +188,9 @@ class TypeTable:
             return self.named(node, loc)
         raise PlcLoadError(loc, f"unsupported type specification {type(node).__name__}", "")
 
-    def _indirect(self, ind: Any, target: DataType | AnyType, loc: SourceLocation) -> Any:
+    def _indirect(
+        self, ind: Any, target: DataType | AnyType, loc: SourceLocation
+    ) -> DataType | AnyType:
         if ind is None or not ind.is_indirect:
             return target
         if isinstance(target, AnyType):
@@ -228,9 +230,13 @@ def const_eval(node: Any, lookup: Callable[[str, str | None], Any] | None) -> An
         return _binop(op, a, b)
     if isinstance(node, tf.SimpleVariable) and lookup is not None:
         return lookup(str(node.name), None)
-    if isinstance(node, tf.MultiElementVariable) and lookup is not None:
-        if len(node.elements) == 1 and isinstance(node.elements[0], tf.FieldSelector):
-            return lookup(str(node.elements[0].field.name), str(node.name.name))
+    if (
+        isinstance(node, tf.MultiElementVariable)
+        and lookup is not None
+        and len(node.elements) == 1
+        and isinstance(node.elements[0], tf.FieldSelector)
+    ):
+        return lookup(str(node.elements[0].field.name), str(node.name.name))
     if isinstance(node, tf.EnumeratedValue) and lookup is not None:
         name = str(node.name)
         if "." in name:

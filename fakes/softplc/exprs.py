@@ -139,7 +139,7 @@ class ExprGen:
         raise self.err(node, f"unsupported expression {type(node).__name__}: {node}", "")
 
     def literal(self, node: Any) -> Ex:
-        v, t, typed = literal_value(node)
+        v, t, _typed = literal_value(node)
         if isinstance(v, str):
             return Ex(repr(v), t, const=v)
         if t is None:
@@ -204,7 +204,7 @@ class ExprGen:
             return self.short_circuit(op, node)
         a = self.expr(node.left)
         b = self.expr(node.right)
-        if a.const is not NOCONST and b.const is not NOCONST and not a.kind == "adr":
+        if a.const is not NOCONST and b.const is not NOCONST and a.kind != "adr":
             folded = self._fold(op, a, b, node)
             if folded is not None:
                 return folded
@@ -222,8 +222,11 @@ class ExprGen:
         if isinstance(a.const, str) or isinstance(b.const, str):
             return None
         try:
-            if is_bool(a.type) and is_bool(b.type) and op in ("AND", "OR", "XOR", "AND_THEN",
-                                                               "OR_ELSE", "=", "<>"):  # fmt: skip
+            if (
+                is_bool(a.type)
+                and is_bool(b.type)
+                and op in ("AND", "OR", "XOR", "AND_THEN", "OR_ELSE", "=", "<>")
+            ):
                 v = {
                     "AND": a.const and b.const,
                     "AND_THEN": a.const and b.const,
@@ -300,7 +303,9 @@ class ExprGen:
             ka, kb = int_bits(a.type).kind, int_bits(b.type).kind
             exact = a.exact and b.exact and (ka == kb or op == "AND")
             return Ex(f"({a.code} {pyop} {b.code})", t, exact=exact)
-        raise self.err(node, f"{op} on {a.type.name} and {b.type.name}", "both BOOL or both integers")
+        raise self.err(
+            node, f"{op} on {a.type.name} and {b.type.name}", "both BOOL or both integers"
+        )
 
     def compare(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         pyop = {"=": "==", "<>": "!="}.get(op, op)
@@ -414,8 +419,9 @@ class ExprGen:
     def through(self, code: str, target: Any, src: Ex) -> Ex:
         """The place a reference/pointer designates."""
         if _is_scalar(target):
-            return Ex(f"{code}.get()", target, store=f"{code}.set({{}})", kind="place",
-                      decl=src.decl)  # fmt: skip
+            return Ex(
+                f"{code}.get()", target, store=f"{code}.set({{}})", kind="place", decl=src.decl
+            )
         return Ex(code, target, kind="place", decl=src.decl)
 
     def auto_deref(self, ex: Ex) -> Ex:
@@ -456,22 +462,30 @@ class ExprGen:
 
     def local_ex(self, lv: LocalVar) -> Ex:
         var = lv.item.var
-        return Ex(lv.pyname, var.type, store=f"{lv.pyname} = {{}}", decl=var, kind="place",
-                  extra={"local": True})  # fmt: skip
+        return Ex(
+            lv.pyname,
+            var.type,
+            store=f"{lv.pyname} = {{}}",
+            decl=var,
+            kind="place",
+            extra={"local": True},
+        )
 
     def member_ex(self, obj: str, d: DeclItem, holder: PouInfo, inside: bool) -> Ex:
         var = d.var
         if var.constant and (cv := self.pc.const_of(d)) is not NOCONST:
             ex = Ex(repr(cv), var.type, const=cv, decl=var, kind="value")
             return ex
-        if var.section is VarSection.STAT:
-            base = f"{holder.pyname}_stat"
-        else:
-            base = obj
+        base = f"{holder.pyname}_stat" if var.section is VarSection.STAT else obj
         code = f"{base}.{py_attr(var.name, var.source)}"
-        return Ex(code, var.type, store=f"{code} = {{}}", decl=var, kind="place",
-                  extra={"inside": inside, "holder": holder,
-                         "ref": f"_AttrRef({base}, {var.name!r})"})  # fmt: skip
+        return Ex(
+            code,
+            var.type,
+            store=f"{code} = {{}}",
+            decl=var,
+            kind="place",
+            extra={"inside": inside, "holder": holder, "ref": f"_AttrRef({base}, {var.name!r})"},
+        )
 
     def subscript(self, ex: Ex, el: Any, node: Any) -> Ex:
         ex = self.auto_deref(ex)
@@ -515,9 +529,17 @@ class ExprGen:
                 parts.append(str(flat_const))
             code_idx = " + ".join(parts)
         code = f"{ex.code}[{code_idx}]"
-        return Ex(code, t.element, store=f"{code} = {{}}", decl=ex.decl, kind="place",
-                  extra={"inside": ex.extra.get("inside", True),
-                         "ref": f"_ItemRef({ex.code}, {code_idx})"})  # fmt: skip
+        return Ex(
+            code,
+            t.element,
+            store=f"{code} = {{}}",
+            decl=ex.decl,
+            kind="place",
+            extra={
+                "inside": ex.extra.get("inside", True),
+                "ref": f"_ItemRef({ex.code}, {code_idx})",
+            },
+        )
 
     def field(self, ex: Ex, fld: Any, node: Any) -> Ex:
         if not isinstance(fld, tf.SimpleVariable):
@@ -534,8 +556,9 @@ class ExprGen:
             m = pou.find_method(name)
             if m is None:
                 raise self.err(node, f"{pou.name} has no method {name}", "")
-            return Ex("self", None, kind="method",
-                      extra={"callable": m, "obj": "self", "super": pou})  # fmt: skip
+            return Ex(
+                "self", None, kind="method", extra={"callable": m, "obj": "self", "super": pou}
+            )
         ex = self.auto_deref(ex)
         t = unalias(ex.type)
         if isinstance(t, StructType):
@@ -543,9 +566,17 @@ class ExprGen:
             if m2 is None:
                 raise self.err(node, f"{t.name} has no member {name}", "")
             code = f"{ex.code}.{m2.name}"
-            return Ex(code, m2.type, store=f"{code} = {{}}", decl=ex.decl, kind="place",
-                      extra={"inside": ex.extra.get("inside", True),
-                             "ref": f"_AttrRef({ex.code}, {m2.name!r})"})  # fmt: skip
+            return Ex(
+                code,
+                m2.type,
+                store=f"{code} = {{}}",
+                decl=ex.decl,
+                kind="place",
+                extra={
+                    "inside": ex.extra.get("inside", True),
+                    "ref": f"_AttrRef({ex.code}, {m2.name!r})",
+                },
+            )
         if isinstance(t, PouType):
             info = self.pc.pous[t.name.lower()]
             found = info.find_var(name)

@@ -10,8 +10,16 @@ import blark.transform as tf
 
 from fakes.softplc.model import ELEMENTARY, DataType, StringType
 
-_STRING_ESCAPES = {"$": "$", "'": "'", '"': '"', "L": "\n", "N": "\n", "P": "\f", "R": "\r",
-                   "T": "\t"}  # fmt: skip
+_STRING_ESCAPES = {
+    "$": "$",
+    "'": "'",
+    '"': '"',
+    "L": "\n",
+    "N": "\n",
+    "P": "\f",
+    "R": "\r",
+    "T": "\t",
+}
 
 
 def unescape_string(raw: str) -> str:
@@ -75,8 +83,8 @@ def _int_text(tok: Any, base: int) -> int:
 def literal_value(node: Any) -> tuple[Any, DataType | None, bool]:
     """(value, type, typed). Untyped numbers get type None: they adapt to their context."""
     if isinstance(node, tf.Boolean):
-        v = str(node.value).upper() in ("TRUE", "1", "BOOL#TRUE", "BOOL#1")
-        return v, ELEMENTARY["BOOL"], True
+        flag = str(node.value).upper() in ("TRUE", "1", "BOOL#TRUE", "BOOL#1")
+        return flag, ELEMENTARY["BOOL"], True
     if isinstance(node, (tf.Integer, tf.BitString)):
         v = _int_text(node.value, node.base)
         tname = str(node.type_name).upper() if node.type_name else None
@@ -84,11 +92,11 @@ def literal_value(node: Any) -> tuple[Any, DataType | None, bool]:
             return bool(v), ELEMENTARY["BOOL"], True
         if tname in ("REAL", "LREAL"):
             return float(v), ELEMENTARY[tname], True
-        return v, (ELEMENTARY[tname] if tname in ELEMENTARY else None), tname is not None
+        return v, ELEMENTARY.get(tname or ""), tname is not None
     if isinstance(node, tf.Real):
-        v = float(str(node.value).replace("_", ""))
+        fv = float(str(node.value).replace("_", ""))
         tname = str(node.type_name).upper() if node.type_name else None
-        return v, (ELEMENTARY[tname] if tname in ELEMENTARY else None), tname is not None
+        return fv, ELEMENTARY.get(tname or ""), tname is not None
     if isinstance(node, tf.Duration):
         return duration_ms(node), ELEMENTARY["TIME"], True
     if isinstance(node, tf.Lduration):
@@ -105,9 +113,15 @@ def literal_value(node: Any) -> tuple[Any, DataType | None, bool]:
         d = node.date
         t = node.time
         secs = calendar.timegm(
-            (int(d.year), int(d.month), int(d.day or 1), int(t.hour), int(t.minute),
-             int(_num(t.second)))
-        )  # fmt: skip
+            (
+                int(d.year),
+                int(d.month),
+                int(d.day or 1),
+                int(t.hour),
+                int(t.minute),
+                int(_num(t.second)),
+            )
+        )
         return secs, ELEMENTARY["DT"], True
     if isinstance(node, tf.String):
         s = unescape_string(str(node.value))

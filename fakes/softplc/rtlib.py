@@ -40,9 +40,7 @@ class _AttrRef:
         setattr(self.obj, self.key, v)
 
     def __eq__(self, other: object) -> bool:
-        return (
-            isinstance(other, _AttrRef) and other.obj is self.obj and other.key == self.key
-        )
+        return isinstance(other, _AttrRef) and other.obj is self.obj and other.key == self.key
 
     def __hash__(self) -> int:
         return hash((id(self.obj), self.key))
@@ -107,7 +105,7 @@ def _round_half_away(x: float) -> int:
     """REAL_TO_<int>: nearest integer, halves away from zero (REAL_TO_INT(-1.5) = -2)."""
     if x != x or x in (math.inf, -math.inf):
         raise PlcRuntimeError(f"conversion of {x} to an integer")
-    return int(math.floor(abs(x) + 0.5)) * (1 if x >= 0 else -1)
+    return math.floor(abs(x) + 0.5) * (1 if x >= 0 else -1)
 
 
 def _expt(a: float, b: float) -> float:
@@ -187,8 +185,11 @@ def _deep_set(dst: list[Any], src: list[Any]) -> None:
 def _clone(v: Any) -> Any:
     """A value copy of a struct/FB/array (by-value inputs of FUNCTIONs and METHODs)."""
     if isinstance(v, list):
-        out = [_clone(x) for x in v] if v and (isinstance(v[0], list) or hasattr(v[0], "_set")) \
-            else list(v)  # fmt: skip
+        out = (
+            [_clone(x) for x in v]
+            if v and (isinstance(v[0], list) or hasattr(v[0], "_set"))
+            else list(v)
+        )
         return out
     if hasattr(v, "_set"):
         n = type(v)()
@@ -239,11 +240,18 @@ def _time_string(ms: int, prefix: str, unit_ns: bool = False) -> str:
     parts = []
     total = ms
     units = (
-        [("d", 86_400_000_000_000), ("h", 3_600_000_000_000), ("m", 60_000_000_000),
-         ("s", 1_000_000_000), ("ms", 1_000_000), ("us", 1000), ("ns", 1)]
+        [
+            ("d", 86_400_000_000_000),
+            ("h", 3_600_000_000_000),
+            ("m", 60_000_000_000),
+            ("s", 1_000_000_000),
+            ("ms", 1_000_000),
+            ("us", 1000),
+            ("ns", 1),
+        ]
         if unit_ns
         else [("d", 86_400_000), ("h", 3_600_000), ("m", 60_000), ("s", 1000), ("ms", 1)]
-    )  # fmt: skip
+    )
     for name, size in units:
         if total >= size:
             parts.append(f"{total // size}{name}")

@@ -45,7 +45,7 @@ class Runtime:
         return self._tick_ns
 
     def run(self, cycles: int = 1) -> None:
-        """Run ``cycles`` base ticks; each task runs on the ticks that are multiples of its period."""
+        """Run ``cycles`` base ticks; a task runs on the ticks that are multiples of its period."""
         tasks = self._tasks
         tick = self._tick_ns
         info = self._task_info
@@ -142,16 +142,16 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
         key = ref.lower()
         if key in libs:
             continue
-        lib = explicit.get(key) or resolve_library(ref)
-        if lib is None and key == "tcunit":
+        found: Library | None = explicit.get(key) or resolve_library(ref)
+        if found is None and key == "tcunit":
             import fakes.softplc.tcunit  # registers the TcUnit subset on import
 
             del fakes
-            lib = resolve_library(ref)
-        if lib is None:
+            found = resolve_library(ref)
+        if found is None:
             missing.append(ref)
         else:
-            libs[key] = lib
+            libs[key] = found
     for lib in libraries or []:
         libs.setdefault(lib.name.lower(), lib)
     units = list(src.units)
@@ -160,23 +160,28 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
             units.extend(parse_st_text(text, file, library=lib.name))
     tasks = list(src.tasks)
     if not tasks:
-        if not any(type(u.decl).__name__ == "Program" and str(u.decl.name).upper() == "MAIN"
-                   for u in units):  # fmt: skip
-            raise PlcLoadError(SourceLocation(src.path.name, 0), "the project has no task",
-                               "add a .TcTTO task object calling the programs")  # fmt: skip
+        if not any(
+            type(u.decl).__name__ == "Program" and str(u.decl.name).upper() == "MAIN" for u in units
+        ):
+            raise PlcLoadError(
+                SourceLocation(src.path.name, 0),
+                "the project has no task",
+                "add a .TcTTO task object calling the programs",
+            )
         tasks = [TaskConfig("PlcTask", 1000, 20, ["MAIN"])]
     units.append(_system_info_unit(tasks))
     pc = ProjectCompiler(src.name, units, tasks, libs)
     pc.missing_libs = missing
-    pc.extra_names = {}
     model = pc.build_model()
     for t in tasks:
         for prog in t.programs:
             info = pc.pous.get(prog.lower())
             if info is None or info.kind is not PouKind.PROGRAM:
-                raise PlcLoadError(SourceLocation(f"{t.name}.TcTTO", 0),
-                                   f"task {t.name} calls {prog}, which is not a PROGRAM",
-                                   "fix the <PouCall> or declare the PROGRAM")  # fmt: skip
+                raise PlcLoadError(
+                    SourceLocation(f"{t.name}.TcTTO", 0),
+                    f"task {t.name} calls {prog}, which is not a PROGRAM",
+                    "fix the <PouCall> or declare the PROGRAM",
+                )
     em = ModuleGen(pc).generate()
     rt = Runtime()
     rt.model = model
@@ -189,14 +194,18 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     try:
         code = compile(em.source, rt._filename, "exec")
     except SyntaxError as exc:  # a compiler defect, never a user error
-        raise PlcLoadError(em.locs[(exc.lineno or 1) - 1] if exc.lineno else None,
-                           f"internal code generation error: {exc.msg}",
-                           "report this with the ST source")  # fmt: skip
+        raise PlcLoadError(  # noqa: B904 - the generated source is not the user's concern
+            em.locs[(exc.lineno or 1) - 1] if exc.lineno else None,
+            f"internal code generation error: {exc.msg}",
+            "report this with the ST source",
+        )
     exec(code, ns)
     try:
         ns["_make"]()
     except Exception as exc:
-        raise PlcLoadError(None, f"initialisation failed: {exc}", "check the initial values") from exc
+        raise PlcLoadError(
+            None, f"initialisation failed: {exc}", "check the initial values"
+        ) from exc
     for gi in pc.gvls.values():
         rt.instances[gi.name] = ns[gi.pyname]
     for p in pc.pous.values():

@@ -13,20 +13,23 @@ def _lib_text(name: str) -> str:
 
 
 def _time_ms(rt: Any) -> int:
-    return (rt.task_start_ns // 1_000_000) & 0xFFFFFFFF
+    return int(rt.task_start_ns // 1_000_000) & 0xFFFFFFFF
 
 
 def _ltime_ns(rt: Any) -> int:
-    return rt.task_start_ns & 0xFFFFFFFFFFFFFFFF
+    return int(rt.task_start_ns) & 0xFFFFFFFFFFFFFFFF
 
 
 def _task_index(rt: Any) -> int:
-    return rt.current_task_index
+    return int(rt.current_task_index)
 
 
 def builtin_libraries() -> list[Library]:
-    std = Library("Tc2_Standard", sources=[("tc2_standard.st", _lib_text("tc2_standard.st"))],
-                  aliases=["Standard"])  # fmt: skip
+    std = Library(
+        "Tc2_Standard",
+        sources=[("tc2_standard.st", _lib_text("tc2_standard.st"))],
+        aliases=["Standard"],
+    )
     std.function("SOFTPLC_TIME", context=True)(_time_ms)
     std.function("SOFTPLC_LTIME", context=True)(_ltime_ns)
     system = Library("Tc2_System", sources=[("tc2_system.st", _lib_text("tc2_system.st"))])

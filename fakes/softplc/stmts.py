@@ -8,7 +8,7 @@ import blark.transform as tf
 
 from fakes.softplc.exprs import ExprGen
 from fakes.softplc.model import PouKind, PouType, VarSection
-from fakes.softplc.typesys import NOCONST, BOOL, Ex, is_bool, is_intlike, unalias
+from fakes.softplc.typesys import BOOL, NOCONST, Ex, is_bool, is_intlike, unalias
 
 Line = tuple[int, str, int]  # (indent depth, code, ST line)
 
@@ -105,29 +105,41 @@ class StmtGen(ExprGen):
             prop = ex.extra["prop"]
             if prop.setter is None:
                 raise self.err(node, f"property {prop.name} has no Set accessor", "")
-            return Ex(f"{ex.extra['obj']}.{prop.getter.pyname if prop.getter else '?'}()",
-                      prop.type, store=f"{ex.extra['obj']}.{prop.setter.pyname}({{}})",
-                      kind="place")  # fmt: skip
+            return Ex(
+                f"{ex.extra['obj']}.{prop.getter.pyname if prop.getter else '?'}()",
+                prop.type,
+                store=f"{ex.extra['obj']}.{prop.setter.pyname}({{}})",
+                kind="place",
+            )
         self.check_writable(ex, node)
         return ex
 
     def check_writable(self, ex: Ex, node: Any) -> None:
         var = ex.decl
         if var is not None and var.constant:
-            raise self.err(node, f"assignment to the constant {var.name}",
-                           "VAR CONSTANT cannot be changed at run time")  # fmt: skip
+            raise self.err(
+                node,
+                f"assignment to the constant {var.name}",
+                "VAR CONSTANT cannot be changed at run time",
+            )
         if ex.kind not in ("place",) or (ex.store is None and ex.decl is None):
             raise self.err(node, f"{node} is not a variable and cannot be assigned", "")
         if var is not None and var.constant:
-            raise self.err(node, f"assignment to the constant {var.name}",
-                           "VAR CONSTANT cannot be changed at run time")  # fmt: skip
+            raise self.err(
+                node,
+                f"assignment to the constant {var.name}",
+                "VAR CONSTANT cannot be changed at run time",
+            )
         sec = ex.extra.get("outer_section")
         if sec is not None and not ex.extra.get("inside", True):
             fbkind = ex.extra.get("fbkind")
             if fbkind is PouKind.FUNCTION_BLOCK and sec is not VarSection.INPUT:
-                raise self.err(node, f"assignment to {node} from outside the function block "
-                               f"({sec.value} {var.name})",
-                               "only VAR_INPUTs of an instance can be written from outside")  # fmt: skip
+                raise self.err(
+                    node,
+                    f"assignment to {node} from outside the function block "
+                    f"({sec.value} {var.name})",
+                    "only VAR_INPUTs of an instance can be written from outside",
+                )
 
     def assignment(self, s: Any) -> list[str]:
         val = self.expr(s.expression)
@@ -173,8 +185,11 @@ class StmtGen(ExprGen):
     def cond(self, node: Any) -> Ex:
         c = self.expr(node)
         if not is_bool(c.type):
-            raise self.err(node, f"condition of type {getattr(c.type, 'name', c.type)}",
-                           "conditions must be BOOL (compare with 0 for integers)")  # fmt: skip
+            raise self.err(
+                node,
+                f"condition of type {getattr(c.type, 'name', c.type)}",
+                "conditions must be BOOL (compare with 0 for integers)",
+            )
         return c
 
     def if_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
@@ -202,8 +217,11 @@ class StmtGen(ExprGen):
     def case_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
         sel = self.expr(s.expression)
         if not is_intlike(sel.type):
-            raise self.err(s, f"CASE on {getattr(sel.type, 'name', sel.type)}",
-                           "CASE needs an integer or enumeration selector")  # fmt: skip
+            raise self.err(
+                s,
+                f"CASE on {getattr(sel.type, 'name', sel.type)}",
+                "CASE needs an integer or enumeration selector",
+            )
         out = self._flush(depth, line)
         v = self.ctx.new_tmp("c")
         out.append((depth, f"{v} = {sel.code}", line))

@@ -16,7 +16,9 @@ def f32(v: float) -> float:
 
 
 def test_integers_wrap_at_their_width_on_assignment(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     nInt : INT := 32767;
     nSint : SINT := -128;
     nUint : UINT;
@@ -26,14 +28,16 @@ def test_integers_wrap_at_their_width_on_assignment(tmp_path: Path) -> None:
     nLint : LINT := 9223372036854775807;
     nUsint : USINT;
     k : USINT := 3;
-END_VAR""", """nInt := nInt + 1;
+END_VAR""",
+        """nInt := nInt + 1;
 nSint := nSint - 1;
 nUint := nUint - 1;
 nByte := nByte + 10;
 nUdint := nUdint + 2;
 nDint := nDint * 2;
 nLint := nLint + 1;
-nUsint := k * 100;""")
+nUsint := k * 100;""",
+    )
     assert rt.read("MAIN.nInt") == -32768
     assert rt.read("MAIN.nSint") == 127
     assert rt.read("MAIN.nUint") == 65535
@@ -45,20 +49,24 @@ nUsint := k * 100;""")
 
 
 def test_integer_division_truncates_toward_zero_and_mod_takes_dividend_sign(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     a, b, c, d : DINT;
     m1, m2, m3, m4 : DINT;
     x : DINT := -7;
     y : DINT := 2;
     u : UINT := 7;
-END_VAR""", """a := x / y;
+END_VAR""",
+        """a := x / y;
 b := 7 / -2;
 c := x / -y;
 d := u / 2;
 m1 := x MOD y;
 m2 := 7 MOD -2;
 m3 := x MOD -y;
-m4 := u MOD 4;""")
+m4 := u MOD 4;""",
+    )
     assert [rt.read(f"MAIN.{n}") for n in "abcd"] == [-3, -3, 3, 3]
     assert [rt.read(f"MAIN.m{i}") for i in range(1, 5)] == [-1, 1, -1, 3]
 
@@ -71,19 +79,23 @@ def test_integer_division_by_zero_faults_the_cycle(tmp_path: Path) -> None:
 
 
 def test_real_is_rounded_to_float32_and_lreal_is_double(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     fR : REAL;
     fL : LREAL;
     fSum : REAL;
     fBig : REAL;
     fDiv : LREAL;
     fInf : LREAL;
-END_VAR""", """fR := 0.1;
+END_VAR""",
+        """fR := 0.1;
 fL := 0.1;
 fSum := fR + fR + fR;
 fBig := 16777216.0 + 1.0;
 fDiv := 1 / 3.0;
-fInf := 1.0 / fL * 0.0 + 1.0 / (fL - fL);""")
+fInf := 1.0 / fL * 0.0 + 1.0 / (fL - fL);""",
+    )
     assert rt.read("MAIN.fR") == f32(0.1) != 0.1
     assert rt.read("MAIN.fL") == 0.1
     assert rt.read("MAIN.fSum") == f32(f32(0.1) * 3)
@@ -93,13 +105,16 @@ fInf := 1.0 / fL * 0.0 + 1.0 / (fL - fL);""")
 
 
 def test_float_to_int_rounds_half_away_and_trunc_truncates(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     a, b, c, d, e : INT;
     t1, t2 : DINT;
     i3 : INT;
     w : WORD;
     f : LREAL := 2.5;
-END_VAR""", """a := REAL_TO_INT(1.5);
+END_VAR""",
+        """a := REAL_TO_INT(1.5);
 b := REAL_TO_INT(1.4);
 c := REAL_TO_INT(-1.5);
 d := LREAL_TO_INT(-1.4);
@@ -107,7 +122,8 @@ e := LREAL_TO_INT(f);
 t1 := TRUNC(1.9);
 t2 := TRUNC(-1.4);
 i3 := TRUNC_INT(-2.7);
-w := LREAL_TO_WORD(-1.0);""")
+w := LREAL_TO_WORD(-1.0);""",
+    )
     assert [rt.read(f"MAIN.{n}") for n in "abcde"] == [2, 1, -2, -1, 3]
     assert rt.read("MAIN.t1") == 1
     assert rt.read("MAIN.t2") == -1
@@ -116,7 +132,9 @@ w := LREAL_TO_WORD(-1.0);""")
 
 
 def test_conversions_between_integer_widths_bool_time_and_string(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     n1 : SINT;
     n2 : UINT;
     n3 : DINT;
@@ -127,7 +145,8 @@ def test_conversions_between_integer_widths_bool_time_and_string(tmp_path: Path)
     n4 : INT;
     f : REAL;
     n5 : DINT;
-END_VAR""", """n1 := INT_TO_SINT(200);
+END_VAR""",
+        """n1 := INT_TO_SINT(200);
 n2 := DINT_TO_UINT(-1);
 n3 := BOOL_TO_DINT(TRUE) + WORD_TO_DINT(16#FFFF);
 b1 := INT_TO_BOOL(3);
@@ -140,7 +159,8 @@ s3 := TIME_TO_STRING(T#1S500MS);
 s4 := REAL_TO_STRING(1.5);
 n4 := STRING_TO_INT('123');
 f := TO_REAL(n4);
-n5 := TIME_TO_DINT(T#2M);""")
+n5 := TIME_TO_DINT(T#2M);""",
+    )
     assert rt.read("MAIN.n1") == -56
     assert rt.read("MAIN.n2") == 65535
     assert rt.read("MAIN.n3") == 65536
@@ -158,7 +178,9 @@ n5 := TIME_TO_DINT(T#2M);""")
 
 
 def test_typed_and_based_literals(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     w : WORD := WORD#16#FF00;
     b : BYTE := 2#1010_0101;
     o : DINT := 8#777;
@@ -174,30 +196,52 @@ def test_typed_and_based_literals(tmp_path: Path) -> None:
     bo : BOOL := TRUE;
     u : ULINT := 18446744073709551615;
     d : DINT := 1_000_000;
-END_VAR""", "")
-    expect = {"w": 0xFF00, "b": 0xA5, "o": 511, "h": 2**31 - 1, "t": 1500, "t2": 123000,
-              "lt": 1_000_000, "lt2": 5000, "f": 1e-3, "f2": 1500.0, "r": 2.5, "i": -5,
-              "bo": True, "u": 2**64 - 1, "d": 1_000_000}  # fmt: skip
+END_VAR""",
+        "",
+    )
+    expect = {
+        "w": 0xFF00,
+        "b": 0xA5,
+        "o": 511,
+        "h": 2**31 - 1,
+        "t": 1500,
+        "t2": 123000,
+        "lt": 1_000_000,
+        "lt2": 5000,
+        "f": 1e-3,
+        "f2": 1500.0,
+        "r": 2.5,
+        "i": -5,
+        "bo": True,
+        "u": 2**64 - 1,
+        "d": 1_000_000,
+    }
     assert {k: rt.read(f"MAIN.{k}") for k in expect} == expect
 
 
 def test_time_arithmetic(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     t1 : TIME := T#1S;
     t2 : TIME;
     t3 : TIME;
     t4 : TIME;
     bLess : BOOL;
-END_VAR""", """t2 := t1 + T#250MS;
+END_VAR""",
+        """t2 := t1 + T#250MS;
 t3 := t1 * 3;
 t4 := t1 / 4;
-bLess := t4 < t1;""")
+bLess := t4 < t1;""",
+    )
     assert (rt.read("MAIN.t2"), rt.read("MAIN.t3"), rt.read("MAIN.t4")) == (1250, 3000, 250)
     assert rt.read("MAIN.bLess") is True
 
 
 def test_bit_operators_and_shifts_at_operand_width(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     w : WORD := 16#8001;
     b : BYTE := 16#81;
     r1, r2, s1, s2 : WORD;
@@ -208,7 +252,8 @@ def test_bit_operators_and_shifts_at_operand_width(tmp_path: Path) -> None:
     bit15 : BOOL;
     i : INT := -1;
     ni : INT;
-END_VAR""", """r1 := ROL(w, 1);
+END_VAR""",
+        """r1 := ROL(w, 1);
 r2 := ROR(w, 1);
 s1 := SHL(w, 1);
 s2 := SHR(w, 15);
@@ -218,7 +263,8 @@ x := (16#F0 AND 16#3C) OR 16#100 XOR 16#1;
 bits := TRUE XOR FALSE AND NOT FALSE;
 bit15 := w.15;
 w.0 := FALSE;
-ni := NOT i;""")
+ni := NOT i;""",
+    )
     assert rt.read("MAIN.r1") == 0x0003
     assert rt.read("MAIN.r2") == 0xC000
     assert rt.read("MAIN.s1") == 0x0002
@@ -233,13 +279,16 @@ ni := NOT i;""")
 
 
 def test_math_functions(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     a, b, c, d, e, f, g, h, i, j, k : LREAL;
     r : REAL;
     n : DINT;
     m : DINT;
     l : DINT;
-END_VAR""", """a := SQRT(2.0);
+END_VAR""",
+        """a := SQRT(2.0);
 b := EXP(1.0);
 c := LN(EXP(2.0));
 d := LOG(1000.0);
@@ -253,7 +302,8 @@ k := MIN(3.0, -1.0, 2.0) + MAX(1.0, 4.0);
 r := SQRT(2.0);
 n := LIMIT(0, 150, 100) + SEL(TRUE, 1, 2) + MUX(2, 10, 20, 30);
 m := ABS(-7) + MIN(5, 3) + MAX(-1, -4);
-l := LIMIT(-10, -30, 10);""")
+l := LIMIT(-10, -30, 10);""",
+    )
     assert rt.read("MAIN.a") == math.sqrt(2)
     assert rt.read("MAIN.b") == math.e
     assert rt.read("MAIN.c") == pytest.approx(2.0)
@@ -272,7 +322,9 @@ l := LIMIT(-10, -30, 10);""")
 
 
 def test_strings(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     s : STRING(10) := 'Hello';
     s2 : STRING;
     sShort : STRING(3);
@@ -280,7 +332,8 @@ def test_strings(tmp_path: Path) -> None:
     sl, sr, sm : STRING;
     sEsc : STRING := 'it$'s $N';
     bEq : BOOL;
-END_VAR""", """s2 := CONCAT(s, ' world');
+END_VAR""",
+        """s2 := CONCAT(s, ' world');
 sShort := s2;
 n1 := LEN(s2);
 n2 := FIND(s2, 'world');
@@ -289,7 +342,8 @@ sl := LEFT(s2, 4);
 sr := RIGHT(s2, 3);
 sm := MID(s2, 3, 2);
 s := CONCAT(s2, s2);
-bEq := sl = 'Hell';""")
+bEq := sl = 'Hell';""",
+    )
     assert rt.read("MAIN.s2") == "Hello world"
     assert rt.read("MAIN.sShort") == "Hel"
     assert (rt.read("MAIN.n1"), rt.read("MAIN.n2"), rt.read("MAIN.n3")) == (11, 7, 0)
@@ -302,23 +356,29 @@ bEq := sl = 'Hell';""")
 def test_sizeof_follows_the_layout(tmp_path: Path) -> None:
     from tests.unit.softplc.stproj import Dut
 
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     n1, n2, n3, n4 : UDINT;
     st : ST_A;
     a : ARRAY[1..5] OF INT;
-END_VAR""", """n1 := SIZEOF(st);
+END_VAR""",
+        """n1 := SIZEOF(st);
 n2 := SIZEOF(a);
 n3 := SIZEOF(n1);
-n4 := SIZEOF(ST_P1);""", Dut("""TYPE ST_A :
+n4 := SIZEOF(ST_P1);""",
+        Dut("""TYPE ST_A :
 STRUCT
     b : BYTE;
     f : LREAL;
 END_STRUCT
-END_TYPE"""), Dut("""{attribute 'pack_mode' := '1'}
+END_TYPE"""),
+        Dut("""{attribute 'pack_mode' := '1'}
 TYPE ST_P1 :
 STRUCT
     b : BYTE;
     f : LREAL;
 END_STRUCT
-END_TYPE"""))
+END_TYPE"""),
+    )
     assert [rt.read(f"MAIN.n{i}") for i in range(1, 5)] == [16, 10, 4, 9]

@@ -46,13 +46,20 @@ END_TYPE""")
 
 
 def test_structs_have_member_initial_values_and_copy_by_value(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     stA : ST_Point;
     stB : ST_Point := (fY := 2.0, nTag := 9);
     stPath : ST_Path;
-END_VAR""", """stA.fY := stA.fY + 1.0;
+END_VAR""",
+        """stA.fY := stA.fY + 1.0;
 stPath.aPts[1] := stB;
-stB.fX := 100.0;""", ST_POINT, ST_PATH, cycles=1)
+stB.fX := 100.0;""",
+        ST_POINT,
+        ST_PATH,
+        cycles=1,
+    )
     assert rt.read("MAIN.stA") == {"fX": 1.5, "fY": 1.0, "fZ": 0.25, "nTag": 7}
     assert rt.read("MAIN.stB.nTag") == 9
     # the copy in stPath does not alias stB
@@ -62,19 +69,25 @@ stB.fX := 100.0;""", ST_POINT, ST_PATH, cycles=1)
 
 
 def test_enums_explicit_values_qualified_access_base_type(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     eMode : E_Mode := E_Mode.Run;
     eNext : E_Mode;
     eColor : E_Color := Blue;
     nRaw : UINT;
     bIsRun : BOOL;
-END_VAR""", """eNext := eMode;
+END_VAR""",
+        """eNext := eMode;
 IF eMode = E_Mode.Run THEN
     eNext := E_Mode.Stop;
 END_IF
 nRaw := eNext;
 bIsRun := eMode = E_Mode.Run;
-eColor := Green;""", E_MODE, E_COLOR)
+eColor := Green;""",
+        E_MODE,
+        E_COLOR,
+    )
     assert rt.read("MAIN.eMode") == 10
     assert rt.read("MAIN.eNext") == 11
     assert rt.read("MAIN.nRaw") == 11
@@ -84,12 +97,16 @@ eColor := Green;""", E_MODE, E_COLOR)
 
 
 def test_qualified_only_enum_rejects_bare_member(tmp_path: Path) -> None:
-    with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:\d+: .*Run must be qualified.*E_Mode\.Run"):
+    with pytest.raises(
+        PlcLoadError, match=r"MAIN\.TcPOU:\d+: .*Run must be qualified.*E_Mode\.Run"
+    ):
         run_main(tmp_path, "VAR\n e : E_Mode;\nEND_VAR", "e := Run;", E_MODE)
 
 
 def test_arrays_negative_bounds_multi_dim_and_initialisers(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     aBuf : ARRAY[-2..2] OF INT := [1, 2, 3(7)];
     aM : ARRAY[1..2, 0..2] OF DINT := [1, 2, 3, 4, 5, 6];
     aFill : ARRAY[0..9] OF BYTE := [2(1), 3(5)];
@@ -98,7 +115,8 @@ def test_arrays_negative_bounds_multi_dim_and_initialisers(tmp_path: Path) -> No
     n : DINT;
     i : INT;
     j : INT;
-END_VAR""", """aBuf[-2] := aBuf[-2] + 10;
+END_VAR""",
+        """aBuf[-2] := aBuf[-2] + 10;
 n := aM[2, 1] * 100 + aM[1, 2];
 FOR i := 1 TO 2 DO
     FOR j := 0 TO 2 DO
@@ -106,7 +124,9 @@ FOR i := 1 TO 2 DO
     END_FOR
 END_FOR
 aNest[1][0] := 5;
-aPts[2].fX := aPts[1].fX * 2.0;""", ST_POINT)
+aPts[2].fX := aPts[1].fX * 2.0;""",
+        ST_POINT,
+    )
     assert rt.read("MAIN.aBuf") == [11, 2, 7, 7, 7]
     assert rt.read("MAIN.aBuf[-2]") == 11
     assert rt.read("MAIN.aBuf[2]") == 7
@@ -122,8 +142,7 @@ aPts[2].fX := aPts[1].fX * 2.0;""", ST_POINT)
 
 def test_array_index_out_of_bounds_faults_with_location(tmp_path: Path) -> None:
     with pytest.raises(PlcRuntimeError, match=r"MAIN\.TcPOU:\d+: array index 3 outside -2\.\.2"):
-        run_main(tmp_path, "VAR\n a : ARRAY[-2..2] OF INT;\n i : INT := 3;\nEND_VAR",
-                 "a[i] := 1;")  # fmt: skip
+        run_main(tmp_path, "VAR\n a : ARRAY[-2..2] OF INT;\n i : INT := 3;\nEND_VAR", "a[i] := 1;")
 
 
 def test_constant_array_index_out_of_bounds_fails_at_load(tmp_path: Path) -> None:
@@ -132,39 +151,57 @@ def test_constant_array_index_out_of_bounds_fails_at_load(tmp_path: Path) -> Non
 
 
 def test_array_assignment_copies(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     a : ARRAY[0..2] OF INT := [1, 2, 3];
     b : ARRAY[0..2] OF INT;
-END_VAR""", """b := a;
-a[0] := 9;""")
+END_VAR""",
+        """b := a;
+a[0] := 9;""",
+    )
     assert rt.read("MAIN.b") == [1, 2, 3]
     assert rt.read("MAIN.a") == [9, 2, 3]
 
 
 def test_gvls_qualified_only_and_constants(tmp_path: Path) -> None:
-    gvl_q = Gvl("GVL_Q", """{attribute 'qualified_only'}
+    gvl_q = Gvl(
+        "GVL_Q",
+        """{attribute 'qualified_only'}
 VAR_GLOBAL
     nCount : DINT;
     aSamples : ARRAY[0..GVL_C.cN - 1] OF ST_Point;
-END_VAR""")
-    gvl_c = Gvl("GVL_C", """VAR_GLOBAL CONSTANT
+END_VAR""",
+    )
+    gvl_c = Gvl(
+        "GVL_C",
+        """VAR_GLOBAL CONSTANT
     cN : INT := 4;
     cGain : LREAL := 2.5;
 END_VAR
 VAR_GLOBAL
     nFree : INT := cN * 2;
-END_VAR""")
-    rt = run_main(tmp_path, """VAR CONSTANT
+END_VAR""",
+    )
+    rt = run_main(
+        tmp_path,
+        """VAR CONSTANT
     cLocal : INT := cN + 1;
 END_VAR
 VAR
     aLoc : ARRAY[1..cLocal] OF INT;
     f : LREAL;
-END_VAR""", """GVL_Q.nCount := GVL_Q.nCount + 1;
+END_VAR""",
+        """GVL_Q.nCount := GVL_Q.nCount + 1;
 GVL_Q.aSamples[GVL_C.cN - 1].fX := cGain;
 nFree := nFree + 1;
 aLoc[cLocal] := cLocal;
-f := cGain * 2;""", gvl_q, gvl_c, ST_POINT, cycles=3)
+f := cGain * 2;""",
+        gvl_q,
+        gvl_c,
+        ST_POINT,
+        cycles=3,
+    )
     assert rt.read("GVL_Q.nCount") == 3
     assert rt.read("GVL_Q.aSamples[3].fX") == 2.5
     assert rt.read("GVL_C.nFree") == 11
@@ -188,17 +225,24 @@ def test_assignment_to_a_constant_is_rejected(tmp_path: Path) -> None:
 
 def test_struct_extends(tmp_path: Path) -> None:
     base = Dut("TYPE ST_Base :\nSTRUCT\n    nId : INT := 4;\nEND_STRUCT\nEND_TYPE")
-    derived = Dut("TYPE ST_Derived EXTENDS ST_Base :\nSTRUCT\n    fVal : LREAL;\nEND_STRUCT\n"
-                  "END_TYPE")  # fmt: skip
-    rt = run_main(tmp_path, "VAR\n st : ST_Derived;\nEND_VAR", "st.fVal := st.nId * 2;",
-                  base, derived)  # fmt: skip
+    derived = Dut(
+        "TYPE ST_Derived EXTENDS ST_Base :\nSTRUCT\n    fVal : LREAL;\nEND_STRUCT\nEND_TYPE"
+    )
+    rt = run_main(
+        tmp_path, "VAR\n st : ST_Derived;\nEND_VAR", "st.fVal := st.nId * 2;", base, derived
+    )
     assert rt.read("MAIN.st") == {"nId": 4, "fVal": 8.0}
 
 
 def test_alias_types(tmp_path: Path) -> None:
     alias = Dut("TYPE T_Counts : DINT;\nEND_TYPE")
     arr = Dut("TYPE T_Vec3 : ARRAY[1..3] OF LREAL;\nEND_TYPE")
-    rt = run_main(tmp_path, "VAR\n n : T_Counts;\n v : T_Vec3;\nEND_VAR",
-                  "n := n + 2147483647 + 1;\nv[3] := 1.0;", alias, arr)  # fmt: skip
+    rt = run_main(
+        tmp_path,
+        "VAR\n n : T_Counts;\n v : T_Vec3;\nEND_VAR",
+        "n := n + 2147483647 + 1;\nv[3] := 1.0;",
+        alias,
+        arr,
+    )
     assert rt.read("MAIN.n") == -(2**31)
     assert rt.read("MAIN.v") == [0.0, 0.0, 1.0]

@@ -47,8 +47,11 @@ def test_unknown_type_names_the_declaration_line(tmp_path: Path) -> None:
 
 
 def test_missing_file_and_task_problems(tmp_path: Path) -> None:
-    proj = write_project(tmp_path, Pou("PROGRAM MAIN\nVAR\n    n : INT;\nEND_VAR", ""),
-                         tasks=[("PlcTask", 1000, ["PRG_Missing"])])  # fmt: skip
+    proj = write_project(
+        tmp_path,
+        Pou("PROGRAM MAIN\nVAR\n    n : INT;\nEND_VAR", ""),
+        tasks=[("PlcTask", 1000, ["PRG_Missing"])],
+    )
     with pytest.raises(PlcLoadError, match=r"PlcTask calls PRG_Missing, which is not a PROGRAM"):
         load_project(proj)
     (tmp_path / "POUs" / "MAIN.TcPOU").unlink()
@@ -62,7 +65,10 @@ def test_unsupported_construct_is_reported(tmp_path: Path) -> None:
 
 
 def test_missing_library_is_named_when_a_name_is_unresolved(tmp_path: Path) -> None:
-    proj = write_project(tmp_path, Pou("PROGRAM MAIN\n" + DECL, "n := F_FromLib(1);"),
-                         libraries=["Tc2_Standard", "Tc2_Utilities"])  # fmt: skip
+    proj = write_project(
+        tmp_path,
+        Pou("PROGRAM MAIN\n" + DECL, "n := F_FromLib(1);"),
+        libraries=["Tc2_Standard", "Tc2_Utilities"],
+    )
     with pytest.raises(PlcLoadError, match=r"undeclared name F_FromLib.*Tc2_Utilities"):
         load_project(proj)

@@ -9,11 +9,14 @@ from tests.unit.softplc.stproj import Dut, run_main
 
 
 def test_if_elsif_else(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     aIn : ARRAY[0..3] OF INT := [-5, 0, 5, 50];
     aOut : ARRAY[0..3] OF INT;
     i : INT;
-END_VAR""", """FOR i := 0 TO 3 DO
+END_VAR""",
+        """FOR i := 0 TO 3 DO
     IF aIn[i] < 0 THEN
         aOut[i] := -1;
     ELSIF aIn[i] = 0 THEN
@@ -23,18 +26,22 @@ END_VAR""", """FOR i := 0 TO 3 DO
     ELSE
         aOut[i] := 2;
     END_IF
-END_FOR""")
+END_FOR""",
+    )
     assert rt.read("MAIN.aOut") == [-1, 0, 1, 2]
 
 
 def test_case_with_lists_ranges_enums_and_else(tmp_path: Path) -> None:
     enum = Dut("TYPE E_S :\n(\n    Idle := 1,\n    Busy := 2,\n    Done := 3\n);\nEND_TYPE")
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     aOut : ARRAY[0..9] OF INT;
     i : INT;
     e : E_S := E_S.Busy;
     nE : INT;
-END_VAR""", """FOR i := 0 TO 9 DO
+END_VAR""",
+        """FOR i := 0 TO 9 DO
     CASE i OF
         0: aOut[i] := 100;
         1, 3, 5: aOut[i] := 200;
@@ -46,16 +53,21 @@ END_FOR
 CASE e OF
     E_S.Idle: nE := 1;
     E_S.Busy, E_S.Done: nE := 2;
-END_CASE""", enum)
+END_CASE""",
+        enum,
+    )
     assert rt.read("MAIN.aOut") == [100, 200, -1, 200, -1, 200, 300, 300, 300, -1]
     assert rt.read("MAIN.nE") == 2
 
 
 def test_for_with_by_counts_and_leaves_the_counter_past_the_end(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     i, j, k : INT;
     nUp, nDown, nNone : INT;
-END_VAR""", """FOR i := 1 TO 10 BY 3 DO
+END_VAR""",
+        """FOR i := 1 TO 10 BY 3 DO
     nUp := nUp + i;        // 1 + 4 + 7 + 10
 END_FOR
 FOR j := 10 TO 1 BY -4 DO
@@ -63,7 +75,8 @@ FOR j := 10 TO 1 BY -4 DO
 END_FOR
 FOR k := 5 TO 1 DO
     nNone := nNone + 1;
-END_FOR""")
+END_FOR""",
+    )
     assert rt.read("MAIN.nUp") == 22
     assert rt.read("MAIN.i") == 13
     assert rt.read("MAIN.nDown") == 1062
@@ -72,10 +85,13 @@ END_FOR""")
 
 
 def test_exit_and_continue_in_all_loops(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     i, n : INT;
     nFor, nWhile, nRepeat : INT;
-END_VAR""", """FOR i := 1 TO 100 DO
+END_VAR""",
+        """FOR i := 1 TO 100 DO
     IF i MOD 2 = 0 THEN
         CONTINUE;
     END_IF
@@ -103,7 +119,8 @@ REPEAT
     END_IF
     nRepeat := nRepeat + n;  // 1 + 3 + 4
 UNTIL n >= 4
-END_REPEAT""")
+END_REPEAT""",
+    )
     assert rt.read("MAIN.nFor") == 25
     assert rt.read("MAIN.i") == 11
     assert rt.read("MAIN.nWhile") == 12
@@ -111,39 +128,52 @@ END_REPEAT""")
 
 
 def test_nested_loops_exit_only_the_inner_loop(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     i, j, n : INT;
-END_VAR""", """FOR i := 1 TO 3 DO
+END_VAR""",
+        """FOR i := 1 TO 3 DO
     FOR j := 1 TO 3 DO
         IF j = 2 THEN
             EXIT;
         END_IF
         n := n + 1;
     END_FOR
-END_FOR""")
+END_FOR""",
+    )
     assert rt.read("MAIN.n") == 3
 
 
 def test_return_leaves_the_program_body(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     n : INT;
     m : INT;
-END_VAR""", """n := n + 1;
+END_VAR""",
+        """n := n + 1;
 IF n > 1 THEN
     RETURN;
 END_IF
-m := m + 1;""", cycles=3)
+m := m + 1;""",
+        cycles=3,
+    )
     assert (rt.read("MAIN.n"), rt.read("MAIN.m")) == (3, 1)
 
 
 def test_set_reset_and_multiple_assignment(tmp_path: Path) -> None:
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     bA, bB : BOOL;
     bTrue : BOOL := TRUE;
     x, y : INT;
-END_VAR""", """bA S= bTrue;
+END_VAR""",
+        """bA S= bTrue;
 bB R= bTrue;
-x := y := 7;""")
+x := y := 7;""",
+    )
     assert (rt.read("MAIN.bA"), rt.read("MAIN.bB")) == (True, False)
     assert (rt.read("MAIN.x"), rt.read("MAIN.y")) == (7, 7)
 
@@ -151,13 +181,21 @@ x := y := 7;""")
 def test_and_then_short_circuits_and_plain_and_evaluates_both(tmp_path: Path) -> None:
     from tests.unit.softplc.stproj import Pou
 
-    f = Pou("""FUNCTION F_Bump : BOOL
+    f = Pou(
+        """FUNCTION F_Bump : BOOL
 VAR_IN_OUT
     n : INT;
-END_VAR""", "n := n + 1;\nF_Bump := TRUE;")
-    rt = run_main(tmp_path, """VAR
+END_VAR""",
+        "n := n + 1;\nF_Bump := TRUE;",
+    )
+    rt = run_main(
+        tmp_path,
+        """VAR
     nA, nB : INT;
     b : BOOL;
-END_VAR""", """b := FALSE AND_THEN F_Bump(n := nA);
-b := FALSE AND F_Bump(n := nB);""", f)
+END_VAR""",
+        """b := FALSE AND_THEN F_Bump(n := nA);
+b := FALSE AND F_Bump(n := nB);""",
+        f,
+    )
     assert (rt.read("MAIN.nA"), rt.read("MAIN.nB")) == (0, 1)

@@ -5,11 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 from fakes.softplc import load_project
-from tests.unit.softplc.stproj import Pou, run_main, write_project
+from tests.unit.softplc.stproj import Pou, write_project
 
 
-def _trace(tmp_path: Path, decl: str, body: str, watch: list[str], cycles: int,
-           inputs: dict[int, dict[str, object]] | None = None) -> list[tuple[object, ...]]:  # fmt: skip
+def _trace(
+    tmp_path: Path,
+    decl: str,
+    body: str,
+    watch: list[str],
+    cycles: int,
+    inputs: dict[int, dict[str, object]] | None = None,
+) -> list[tuple[object, ...]]:
     """Run cycle by cycle, applying ``inputs[cycle]`` before it, recording ``watch`` after."""
     rt = load_project(write_project(tmp_path, Pou("PROGRAM MAIN\n" + decl, body)))
     out = []
@@ -23,23 +29,38 @@ def _trace(tmp_path: Path, decl: str, body: str, watch: list[str], cycles: int,
 
 def test_ton_turns_on_after_pt_counted_in_cycles(tmp_path: Path) -> None:
     # 1 ms task: IN rises in cycle 0 (t = 0 ms); Q at the first call with ET >= PT, cycle 3
-    trace = _trace(tmp_path, "VAR\n t : TON;\n bIn : BOOL := TRUE;\nEND_VAR",
-                   "t(IN := bIn, PT := T#3MS);", ["MAIN.t.Q", "MAIN.t.ET"], 6,
-                   {5: {"MAIN.bIn": False}})  # fmt: skip
+    trace = _trace(
+        tmp_path,
+        "VAR\n t : TON;\n bIn : BOOL := TRUE;\nEND_VAR",
+        "t(IN := bIn, PT := T#3MS);",
+        ["MAIN.t.Q", "MAIN.t.ET"],
+        6,
+        {5: {"MAIN.bIn": False}},
+    )
     assert trace == [(False, 0), (False, 1), (False, 2), (True, 3), (True, 3), (False, 0)]
 
 
 def test_tof_holds_q_for_pt_after_in_falls(tmp_path: Path) -> None:
-    trace = _trace(tmp_path, "VAR\n t : TOF;\n bIn : BOOL := TRUE;\nEND_VAR",
-                   "t(IN := bIn, PT := T#2MS);", ["MAIN.t.Q", "MAIN.t.ET"], 5,
-                   {1: {"MAIN.bIn": False}})  # fmt: skip
+    trace = _trace(
+        tmp_path,
+        "VAR\n t : TOF;\n bIn : BOOL := TRUE;\nEND_VAR",
+        "t(IN := bIn, PT := T#2MS);",
+        ["MAIN.t.Q", "MAIN.t.ET"],
+        5,
+        {1: {"MAIN.bIn": False}},
+    )
     assert trace == [(True, 0), (True, 0), (True, 1), (False, 2), (False, 2)]
 
 
 def test_tp_gives_a_pulse_of_pt(tmp_path: Path) -> None:
-    trace = _trace(tmp_path, "VAR\n t : TP;\n bIn : BOOL := TRUE;\nEND_VAR",
-                   "t(IN := bIn, PT := T#2MS);", ["MAIN.t.Q", "MAIN.t.ET"], 5,
-                   {1: {"MAIN.bIn": False}})  # fmt: skip
+    trace = _trace(
+        tmp_path,
+        "VAR\n t : TP;\n bIn : BOOL := TRUE;\nEND_VAR",
+        "t(IN := bIn, PT := T#2MS);",
+        ["MAIN.t.Q", "MAIN.t.ET"],
+        5,
+        {1: {"MAIN.bIn": False}},
+    )
     # the pulse runs its full length although IN fell; ET resets once IN is FALSE after it
     assert trace == [(True, 0), (True, 1), (False, 2), (False, 0), (False, 0)]
 
@@ -64,10 +85,14 @@ sr(SET1 := rt.Q, RESET := TRUE);
 cu(CU := bClk, RESET := FALSE, PV := 2);
 cd(CD := bClk, LOAD := cd.CV = 0 AND NOT bClk AND nR = 0, PV := 5);"""
     clk = [False, True, True, False, True, False, True]
-    trace = _trace(tmp_path, decl, body,
-                   ["MAIN.nR", "MAIN.nF", "MAIN.rs.Q1", "MAIN.sr.Q1", "MAIN.cu.CV", "MAIN.cu.Q",
-                    "MAIN.cd.CV"], len(clk),
-                   {i: {"MAIN.bClk": v} for i, v in enumerate(clk)})  # fmt: skip
+    trace = _trace(
+        tmp_path,
+        decl,
+        body,
+        ["MAIN.nR", "MAIN.nF", "MAIN.rs.Q1", "MAIN.sr.Q1", "MAIN.cu.CV", "MAIN.cu.Q", "MAIN.cd.CV"],
+        len(clk),
+        {i: {"MAIN.bClk": v} for i, v in enumerate(clk)},
+    )
     assert [t[0] for t in trace] == [0, 1, 1, 1, 2, 2, 3]  # rising edges
     assert [t[1] for t in trace] == [0, 0, 0, 1, 1, 2, 2]  # falling edges (none at start)
     assert [t[2] for t in trace] == [False, True, True, False, True, False, True]
@@ -78,7 +103,8 @@ cd(CD := bClk, LOAD := cd.CV = 0 AND NOT bClk AND nR = 0, PV := 5);"""
 
 
 def test_task_info_cycle_time_and_count(tmp_path: Path) -> None:
-    main = Pou("""PROGRAM MAIN
+    main = Pou(
+        """PROGRAM MAIN
 VAR
     nIdx : DINT;
     nCycleTime : UDINT;
@@ -87,14 +113,16 @@ VAR
     nIdx2 : BYTE;
     bFirst : BOOL;
     nFirsts : INT;
-END_VAR""", """nIdx := GETCURTASKINDEXEX();
+END_VAR""",
+        """nIdx := GETCURTASKINDEXEX();
 fbIdx();
 nIdx2 := fbIdx.index;
 nCycleTime := TwinCAT_SystemInfoVarList._TaskInfo[nIdx].CycleTime;
 nCount := _TaskInfo[fbIdx.index].CycleCount;
 IF _TaskInfo[nIdx].FirstCycle THEN
     nFirsts := nFirsts + 1;
-END_IF""")
+END_IF""",
+    )
     rt = load_project(write_project(tmp_path, main, tasks=[("PlcTask", 2000, ["MAIN"])]))
     rt.run(7)
     assert rt.read("MAIN.nIdx") == 1
@@ -106,14 +134,22 @@ END_IF""")
 
 
 def test_tasks_run_at_their_own_cycle_times(tmp_path: Path) -> None:
-    fast = Pou("PROGRAM PRG_Fast\nVAR\n    n : UDINT;\n    nTask : DINT;\nEND_VAR",
-               "n := n + 1;\nnTask := GETCURTASKINDEXEX();")  # fmt: skip
-    slow = Pou("PROGRAM PRG_Slow\nVAR\n    n : UDINT;\n    nSeenFast : UDINT;\n    t : TON;\n"
-               "    nTask : DINT;\nEND_VAR",
-               "n := n + 1;\nnSeenFast := PRG_Fast.n;\nt(IN := TRUE, PT := T#10MS);\n"
-               "nTask := GETCURTASKINDEXEX();")  # fmt: skip
-    proj = write_project(tmp_path, fast, slow,
-                         tasks=[("SlowTask", 5000, ["PRG_Slow"]), ("FastTask", 1000, ["PRG_Fast"])])
+    fast = Pou(
+        "PROGRAM PRG_Fast\nVAR\n    n : UDINT;\n    nTask : DINT;\nEND_VAR",
+        "n := n + 1;\nnTask := GETCURTASKINDEXEX();",
+    )
+    slow = Pou(
+        "PROGRAM PRG_Slow\nVAR\n    n : UDINT;\n    nSeenFast : UDINT;\n    t : TON;\n"
+        "    nTask : DINT;\nEND_VAR",
+        "n := n + 1;\nnSeenFast := PRG_Fast.n;\nt(IN := TRUE, PT := T#10MS);\n"
+        "nTask := GETCURTASKINDEXEX();",
+    )
+    proj = write_project(
+        tmp_path,
+        fast,
+        slow,
+        tasks=[("SlowTask", 5000, ["PRG_Slow"]), ("FastTask", 1000, ["PRG_Fast"])],
+    )
     rt = load_project(proj)
     rt.run(12)  # base tick 1 ms: fast runs 12 times, slow at 0, 5 and 10 ms
     assert rt.read("PRG_Fast.n") == 12
