@@ -154,12 +154,24 @@ def _call_suites(rt: Any, st: TcUnitState, only_first_unfinished: bool = False) 
         try:
             obj._body()
         except Exception as exc:  # a run-time error in ST: the suite stops, its tests fail
-            suite.errors.append(f"run-time error: {type(exc).__name__}: {exc}")
+            suite.errors.append(f"run-time error: {_describe(rt, exc)}")
             suite.broken = True
         finally:
             st.current, st.current_test = None, None
         if only_first_unfinished:
             break
+
+
+def _describe(rt: Any, exc: Exception) -> str:
+    """The error with its ST file:line when the runtime can map the Python frame back."""
+    text = f"{type(exc).__name__}: {exc}"
+    locate = getattr(rt, "_locate", None)
+    if callable(locate):
+        try:
+            return str(locate(exc, text))
+        except Exception:  # locating is a courtesy; the original error is still reported
+            return text
+    return text
 
 
 def _run(rt: Any) -> bool:

@@ -110,3 +110,16 @@ def test_st_suite_reports_passes_failures_and_multi_cycle_tests(
     assert not failing.passed
     assert failing.message == "EXP: 4, ACT: 5, MSG: deliberately wrong"
     assert state.cycles < 10  # stopped once the timer test finished, not at the budget
+
+
+def test_a_run_time_error_in_a_suite_names_the_st_line(tmp_path: Path) -> None:
+    from fakes.softplc import load_project
+
+    proj = write_project(tmp_path, call_run_in_task=True)
+    pou = tmp_path / "POUs" / "FB_Fixture_Test.TcPOU"
+    broken = "nTimerCycles := 1;\nnTimerCycles := 10 / (nTimerCycles - 1);\n"
+    pou.write_text(pou.read_text().replace(SUITE_BODY, broken + SUITE_BODY))
+    state = tcunit.run_suites(load_project(proj), max_cycles=5)
+    got = {c.id: c for c in tcunit.cases(state, 5)}
+    problem = got["PRG_TEST.fbFixture::<suite>"].message
+    assert "run-time error" in problem and "FB_Fixture_Test.TcPOU:" in problem
