@@ -21,9 +21,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from fakes.ads.clock import parse_speed
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
+from fakes.serve import OptionsError, ServiceOptions
 
 # command -> name of its single argument (None: takes none)
 INJECT_ARGS: dict[str, str | None] = {
@@ -55,12 +55,14 @@ class CellTarget:
         self.cell.step(cycles)
 
 
-def _ads_section(config: Path | None) -> dict[str, Any]:
+def _options(config: Path | None) -> ServiceOptions:
+    """The ``ads:``/``clock:`` sections of the sim.yaml (defaults without one)."""
     if config is None:
-        return {}
+        return ServiceOptions()
     from fakes.config import load_sim
 
-    return dict(load_sim(config).ads)
+    sim = load_sim(config)
+    return ServiceOptions.from_sections(sim.ads, sim.clock, str(config))
 
 
 def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
@@ -81,16 +83,13 @@ def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
 def serve(args: argparse.Namespace) -> int:
     from fakes.serve import CellService
 
-    section = _ads_section(args.config)
+    try:
+        options = _options(args.config).override(args.host, args.port, args.net_id, args.speed)
+    except OptionsError as exc:
+        print(f"serve: {exc}", file=sys.stderr)
+        return 2
     target, faults = _build_target(args)
-    service = CellService(
-        target,
-        net_id=args.net_id or str(section.get("net_id", DEFAULT_NET_ID)),
-        host=args.host or str(section.get("host", "127.0.0.1")),
-        port=args.port if args.port is not None else int(section.get("port", 0)),
-        speed=parse_speed(args.speed),
-        fault_target=faults,
-    )
+    service = CellService.with_options(target, options, fault_target=faults)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
@@ -110,7 +109,7 @@ def inject(args: argparse.Namespace) -> int:
         if args.arg is None:
             raise SystemExit(f"inject {args.command} needs {wanted.upper()}")
         arguments[wanted] = float(args.arg) if wanted in ("ms", "mm") else int(args.arg)
-    net_id = args.net_id or str(_ads_section(args.config).get("net_id", DEFAULT_NET_ID))
+    net_id = args.net_id or _options(args.config).net_id
     try:
         with ControlClient(args.host, args.port, net_id) as client:
             print(json.dumps(client.call(args.command, **arguments)))
@@ -129,7 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     p_serve.add_argument("--host", help="bind address (default 127.0.0.1)")
     p_serve.add_argument("--port", type=int, help="TCP port (0 picks a free one)")
     p_serve.add_argument("--net-id", help=f"AMS NetId of the target (default {DEFAULT_NET_ID})")
-    p_serve.add_argument("--speed", default="realtime", help="realtime | N | max | stepped")
+    p_serve.add_argument(
+        "--speed", help="realtime | N | max | stepped (default: clock.speed, else realtime)"
+    )
     p_inject = sub.add_parser("inject", help="send a fault/control command to a served cell")
     p_inject.add_argument("--port", type=int, required=True, help="the served cell's TCP port")
     p_inject.add_argument("--host", default="127.0.0.1")

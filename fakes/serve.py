@@ -15,11 +15,12 @@ shift-surface {mm}, estop, clear-faults), each mapped onto the cell method of th
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
-from dataclasses import asdict
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Protocol
 
-from fakes.ads.clock import PERIOD_NS, CycleClock
+from fakes.ads.clock import PERIOD_NS, CycleClock, parse_speed
+from fakes.ads.codec import parse_net_id
 from fakes.ads.control import PORT_CONTROL, ControlPort
 from fakes.ads.server import DEFAULT_NET_ID, AdsServer
 from fakes.softplc.tables import PlcImage
@@ -35,6 +36,75 @@ PLANT_FAULTS: dict[str, tuple[str, str | None]] = {
     "estop": ("estop", None),
     "clear-faults": ("clear_faults", None),
 }
+
+
+class OptionsError(ValueError):
+    """An invalid ``ads:``/``clock:`` section or command-line option; the message says where."""
+
+
+@dataclass(frozen=True)
+class ServiceOptions:
+    """Where and how fast the service runs: the ``ads:`` and ``clock:`` sections of sim.yaml."""
+
+    host: str = "127.0.0.1"
+    port: int = 0  # 0 picks a free port
+    net_id: str = DEFAULT_NET_ID
+    speed: float | None = 1.0  # x real time; inf = max; None = stepped
+
+    @classmethod
+    def from_sections(
+        cls, ads: Mapping[str, Any], clock: Mapping[str, Any], source: str = "sim.yaml"
+    ) -> ServiceOptions:
+        for section, allowed, values in (
+            ("ads", {"host", "port", "net_id"}, ads),
+            ("clock", {"speed"}, clock),
+        ):
+            unknown = sorted(set(values) - allowed)
+            if unknown:
+                raise OptionsError(
+                    f"{source}: {section}.{unknown[0]}: unknown key; allowed: {sorted(allowed)}"
+                )
+        options = cls()
+        return options.override(
+            host=ads.get("host"),
+            port=ads.get("port"),
+            net_id=ads.get("net_id"),
+            speed=clock.get("speed"),
+            source=source,
+        )
+
+    def override(
+        self,
+        host: object = None,
+        port: object = None,
+        net_id: object = None,
+        speed: object = None,
+        source: str = "command line",
+    ) -> ServiceOptions:
+        """A copy with the given (not None) values checked and applied."""
+        new = self
+        if host is not None:
+            if not isinstance(host, str) or not host:
+                raise OptionsError(f"{source}: ads.host: must be an address, got {host!r}")
+            new = replace(new, host=host)
+        if port is not None:
+            if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+                raise OptionsError(f"{source}: ads.port: must be 0..65535, got {port!r}")
+            new = replace(new, port=port)
+        if net_id is not None:
+            try:
+                parse_net_id(str(net_id))
+            except ValueError as exc:
+                raise OptionsError(f"{source}: ads.net_id: {exc}") from exc
+            new = replace(new, net_id=str(net_id))
+        if speed is not None:
+            try:
+                new = replace(new, speed=parse_speed(str(speed)))
+            except ValueError as exc:
+                raise OptionsError(
+                    f"{source}: clock.speed: realtime, max, stepped or a factor > 0, got {speed!r}"
+                ) from exc
+        return new
 
 
 class SteppedTarget(Protocol):
@@ -63,6 +133,19 @@ class RuntimeTarget:
 
 class CellService:
     """Composes target, clock and ADS server; ``start``/``stop`` or use as a context manager."""
+
+    @classmethod
+    def with_options(
+        cls, target: SteppedTarget, options: ServiceOptions, fault_target: object | None = None
+    ) -> CellService:
+        return cls(
+            target,
+            net_id=options.net_id,
+            host=options.host,
+            port=options.port,
+            speed=options.speed,
+            fault_target=fault_target,
+        )
 
     def __init__(
         self,

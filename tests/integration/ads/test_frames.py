@@ -173,3 +173,41 @@ def test_stepped_target_service_runs_in_realtime() -> None:
         time.sleep(0.5)
     cycles = service.clock.stats.cycles
     assert 400 <= cycles <= 520
+
+
+class FaultyTarget(DoubleTarget):
+    """A target with the cell's fault methods, recording how the service called them."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[tuple[str, object]] = []
+
+    def freeze_sensor(self) -> None:
+        self.calls.append(("freeze_sensor", None))
+
+    def drive_fault(self, axis: int) -> None:
+        self.calls.append(("drive_fault", axis))
+
+    def shift_surface(self, offset_mm: float) -> None:
+        self.calls.append(("shift_surface", offset_mm))
+
+    def estop(self) -> None:
+        self.calls.append(("estop", None))
+
+
+def test_plant_faults_reach_the_cell_methods() -> None:
+    target = FaultyTarget()
+    with CellService(target, net_id=next_net_id(), speed=None) as service:
+        host, port = service.address
+        with ControlClient(host, port, service.server.net_id_text) as control:
+            control.call("freeze-sensor")
+            control.call("drive-fault", axis=2)
+            control.call("shift-surface", mm=1.5)
+            control.call("estop")
+            with pytest.raises(ControlError, match="unknown command"):
+                control.call("corrupt-sensor")  # this target has no such method
+            with pytest.raises(ControlError):
+                control.call("drive-fault")  # the axis is missing
+    assert target.calls == [
+        ("freeze_sensor", None), ("drive_fault", 2), ("shift_surface", 1.5), ("estop", None),
+    ]  # fmt: skip
