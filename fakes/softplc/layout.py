@@ -19,9 +19,10 @@ Pure computation on ``model`` records (no values, no I/O). The rules, and where 
   hidden interface pointer per interface in IMPLEMENTS, then its variables in declaration order,
   whatever the section (.tmc files of TcUnit and lcls-twincat: TON's IN at bit 32 on x86;
   FB_ADSTestResultFormatter IMPLEMENTS one interface, first member at bit 64; FB_DummyArbIO
-  implements two, first member at bit 96; FB_XPIM declares VAR_IN_OUT before VAR_INPUT and is laid
-  out in that order). VAR_IN_OUT is a pointer. VAR CONSTANT is allocated in the instance too
-  (TcUnit's FB_AdjustAssertFailureMessageToMax252CharLength lists its VAR CONSTANT
+  implements two, first member at bit 96; lcls-twincat-motion's FB_PositionState1D declares
+  VAR_IN_OUT, VAR_INPUT, VAR_OUTPUT, VAR in that order and its .tmc keeps that order). VAR_IN_OUT
+  is a pointer, arrays included. VAR CONSTANT is allocated in the instance too (TcUnit's
+  FB_AdjustAssertFailureMessageToMax252CharLength lists its VAR CONSTANT
   MSG_FMT_STRING_MAX_NUMBER_OF_CHARACTERS at bit 11568); VAR_TEMP (stack) and VAR_STAT (one
   static copy per type) are not.
 - Interface variables, POINTER TO and REFERENCE TO are POINTER_SIZE bytes, aligned to it.
