@@ -20,6 +20,7 @@ from tests.unit.ads.double import SYMBOLS
 ADS_SYMBOL_NOT_FOUND = 0x710
 AMS_PORT_NOT_FOUND = 0x6
 NOTIFY_WAIT_S = 5.0
+DROP_TIMEOUT_MS = 500
 
 
 def test_device_info_and_state(plc: pyads.Connection) -> None:
@@ -177,7 +178,7 @@ def test_cyclic_notification_every_cycle(served: CellService, plc: pyads.Connect
         values = _collect(samples, 100, wait_s=0.5)
         assert 90 <= len(values) < 100
         served.advance(5)
-        values += _collect(samples, 105 - len(values))
+        values += _collect(samples, 100 - len(values))
         assert values[:100] == list(range(1, 101))
     finally:
         plc.del_device_notification(*handles)
@@ -211,6 +212,7 @@ def test_notification_cycle_time_honoured(served: CellService, plc: pyads.Connec
 
 def test_reconnect_after_injected_drop(served: CellService) -> None:
     plc = connect(served)
+    plc.set_timeout(DROP_TIMEOUT_MS)  # AdsLib only notices the drop when a request times out
     assert plc.read_state()[0] == AdsState.RUN
     served.server.drop_connections()
     time.sleep(0.2)

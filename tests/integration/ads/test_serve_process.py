@@ -89,6 +89,7 @@ def test_listening_line_and_device_info(served: Served) -> None:
 
 def test_reconnect_after_injected_drop(served: Served) -> None:
     plc = served.connection()
+    plc.set_timeout(500)  # ms; AdsLib only notices the drop when a request times out
     try:
         assert plc.read_state()[0] == 5
         assert int(served.inject("drop")) >= 1
