@@ -359,7 +359,14 @@ class ProjectCompiler:
         if "." in ext and ext.split(".")[0].lower() in self.libs:
             ext = ext.split(".", 1)[1]
         base = self.pous.get(ext.lower())
-        if base is None or base.kind is not PouKind.FUNCTION_BLOCK:
+        if base is None:
+            hint = "declare it"
+            if "." in info.model.extends:
+                hint = f"reference the library {info.model.extends.split('.')[0]} in the .plcproj"
+            raise PlcLoadError(
+                info.loc, f"{info.name} EXTENDS {info.model.extends}, which is not declared", hint
+            )
+        if base.kind is not PouKind.FUNCTION_BLOCK:
             raise PlcLoadError(
                 info.loc,
                 f"{info.name} EXTENDS {info.model.extends}, which is not a FUNCTION_BLOCK",

@@ -7,12 +7,16 @@ the language's semantics; that is the compiler's job.
 
 from __future__ import annotations
 
+import hashlib
+import os
+import pickle
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import blark
 import blark.parse as bparse
 import blark.transform as tf
 
@@ -92,16 +96,57 @@ def _first_item(result: Any, file: str) -> Any:
 
 _FILE_CACHE: dict[tuple[str, int, int], list[SourceUnit]] = {}
 _TEXT_CACHE: dict[tuple[str, str, str | None], list[SourceUnit]] = {}
+_CACHE_FORMAT = "softplc-units-1"
+
+
+def _disk_cache_dir() -> Path | None:
+    """Where parsed units are kept between processes ($SOFTPLC_CACHE_DIR, default
+    ~/.cache/softplc; "off" disables). blark's Earley parser needs seconds per large POU."""
+    env = os.environ.get("SOFTPLC_CACHE_DIR")
+    if env is not None and env.lower() in ("", "off", "0", "none"):
+        return None
+    return Path(env) if env else Path.home() / ".cache" / "softplc"
+
+
+def _disk_key(name: str, data: bytes, kind: str) -> str:
+    h = hashlib.sha256()
+    for part in (_CACHE_FORMAT, getattr(blark, "__version__", "?"), kind, name):
+        h.update(part.encode() + b"\0")
+    h.update(data)
+    return h.hexdigest()
+
+
+def _cached(name: str, data: bytes, kind: str, parse: Any) -> list[SourceUnit]:
+    """Parse through the on-disk cache; keyed by content, so a changed file is parsed again."""
+    cache = _disk_cache_dir()
+    path = cache / f"{_disk_key(name, data, kind)}.pickle" if cache is not None else None
+    if path is not None and path.is_file():
+        try:
+            units = pickle.loads(path.read_bytes())
+            if isinstance(units, list):
+                return units
+        except Exception:  # a corrupt or foreign cache entry: parse again
+            pass
+    units = parse()
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_bytes(pickle.dumps(units, protocol=pickle.HIGHEST_PROTOCOL))
+            tmp.replace(path)
+        except OSError:  # a read-only home: run without the cache
+            pass
+    return units  # type: ignore[no-any-return]
 
 
 def parse_object_file(path: Path) -> list[SourceUnit]:
-    """Parse one .TcPOU/.TcDUT/.TcGVL/.TcIO file into its units (cached by path, size, mtime:
-    blark's Earley parser is the slowest part of a load; the units are never modified)."""
+    """Parse one .TcPOU/.TcDUT/.TcGVL/.TcIO file into its units (cached by content in memory
+    and on disk; the units are never modified)."""
     st = path.stat()
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     hit = _FILE_CACHE.get(key)
     if hit is None:
-        hit = _parse_object_file(path)
+        hit = _cached(path.name, path.read_bytes(), "object", lambda: _parse_object_file(path))
         _FILE_CACHE[key] = hit
     return hit
 
@@ -183,7 +228,9 @@ def parse_st_text(text: str, file: str, library: str | None = None) -> list[Sour
     key = (text, file, library)
     hit = _TEXT_CACHE.get(key)
     if hit is None:
-        hit = _parse_st_text(text, file, library)
+        hit = _cached(
+            f"{file}|{library}", text.encode(), "text", lambda: _parse_st_text(text, file, library)
+        )
         _TEXT_CACHE[key] = hit
     return hit
 
