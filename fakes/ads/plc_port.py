@@ -122,7 +122,7 @@ class PlcPort:
         self.state = AdsState.RUN
         self.notifications = NotificationManager(image, server_net_id, port, self._resolve)
         self._handles: dict[int, _Handle] = {}
-        self._next_handle = itertools.count(0x3_0000_01)
+        self._next_handle = itertools.count(0x0300_0001)
         self._tables: _Tables | None = None
 
     def load(self, image: PlcImage) -> None:
@@ -220,9 +220,9 @@ class PlcPort:
         if ig == ADSIGRP_SYM_VERSION:
             return self._fit(bytes((self.image.symbol_version & 0xFF,)), length)
         if ig == ADSIGRP_SYM_UPLOAD:
-            return self._whole(self.tables().symbols, length)
+            return self._fit(self.tables().symbols, length)
         if ig == ADSIGRP_SYM_DT_UPLOAD:
-            return self._whole(self.tables().datatypes, length)
+            return self._fit(self.tables().datatypes, length)
         if ig == ADSIGRP_SYM_UPLOADINFO:
             t = self.tables()
             return self._fit(entries.encode_upload_info(t.n_symbols, len(t.symbols)), length)
@@ -242,13 +242,7 @@ class PlcPort:
 
     @staticmethod
     def _fit(data: bytes, length: int) -> bytes:
-        """A fixed record: shorter buffers are refused, longer ones get the record only."""
-        if length < len(data):
-            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
-        return data
-
-    @staticmethod
-    def _whole(data: bytes, length: int) -> bytes:
+        """A record or table: shorter buffers are refused, longer ones get the record only."""
         if length < len(data):
             raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
         return data

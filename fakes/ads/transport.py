@@ -91,7 +91,8 @@ class Connection:
         with self._cond:
             if self._closed:
                 return False
-            if self._queued_bytes + len(frame) > self._queue_limit:
+            # One frame larger than the bound (a big upload) still goes out on an idle link.
+            if self._queue and self._queued_bytes + len(frame) > self._queue_limit:
                 overflow = True
             else:
                 overflow = False
