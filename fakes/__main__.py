@@ -80,9 +80,17 @@ def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
     return CellTarget(cell), cell
 
 
+def _log_to_stderr() -> None:
+    # stdout carries exactly one line, the listening line, which callers parse.
+    import structlog
+
+    structlog.configure(logger_factory=structlog.PrintLoggerFactory(sys.stderr))
+
+
 def serve(args: argparse.Namespace) -> int:
     from fakes.serve import CellService
 
+    _log_to_stderr()
     try:
         options = _options(args.config).override(args.host, args.port, args.net_id, args.speed)
     except OptionsError as exc:

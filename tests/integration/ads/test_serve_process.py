@@ -138,3 +138,18 @@ def test_notifications_for_10_s_at_1_khz_lose_nothing(served: Served) -> None:
     assert len(counters) >= 0.9 * STREAM_S * 1000, stats
     stamps = [t for t, _ in got]
     assert all(b - a == CYCLE_100NS for a, b in itertools.pairwise(stamps))
+
+
+def test_stdout_carries_only_the_listening_line(served: Served) -> None:
+    system = pyads.Connection(served.net_id, 10000, f"{served.host}:{served.port}")
+    system.open()
+    try:
+        # State changes are logged: the log must go to stderr, never to stdout.
+        system.write_control(16, 0, 0, pyads.PLCTYPE_INT)
+        system.write_control(2, 0, 0, pyads.PLCTYPE_INT)
+        assert system.read_state()[0] == 5
+    finally:
+        system.close()
+    served.proc.terminate()
+    rest, _ = served.proc.communicate(timeout=10)
+    assert rest == ""
