@@ -22,7 +22,7 @@ from tests.integration.ads.conftest import next_net_id
 
 FIXTURE = Path(__file__).parent / "plc_fixture" / "AdsFixture.plcproj"
 REPO = Path(__file__).resolve().parents[3]
-START_TIMEOUT_S = 60.0
+START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s on CI
 STREAM_S = 10.0
 CYCLE_100NS = 10_000  # 1 ms in FILETIME ticks
 LISTENING = re.compile(r"^listening (127\.0\.0\.1):(\d+) net-id ([\d.]+)$")
@@ -51,9 +51,18 @@ class Served:
 
 @pytest.fixture
 def served() -> Iterator[Served]:
+    yield from _serve(["--project", str(FIXTURE)])
+
+
+@pytest.fixture
+def served_cell() -> Iterator[Served]:
+    yield from _serve(["--config", str(REPO / "config" / "sim.yaml")])
+
+
+def _serve(target: list[str]) -> Iterator[Served]:
     net_id = next_net_id()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fakes", "serve", "--project", str(FIXTURE), "--port", "0",
+        [sys.executable, "-m", "fakes", "serve", *target, "--port", "0",
          "--net-id", net_id, "--speed", "realtime"],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=REPO,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -153,3 +162,31 @@ def test_stdout_carries_only_the_listening_line(served: Served) -> None:
     served.proc.terminate()
     rest, _ = served.proc.communicate(timeout=10)
     assert rest == ""
+
+
+def test_the_composed_cell_with_plant_faults(served_cell: Served) -> None:
+    plc = served_cell.connection()
+    try:
+        names = {s.name for s in plc.get_all_symbols()}
+        assert {"GVL_Ads.stStatus", "GVL_Ads.stCommand", "GVL_IO.stFtIn"} <= names
+        cycles = plc.read_by_name("GVL_Ads.stStatus.nCycleCount", pyads.PLCTYPE_UDINT)
+        time.sleep(0.2)
+        assert plc.read_by_name("GVL_Ads.stStatus.nCycleCount", pyads.PLCTYPE_UDINT) > cycles
+        assert plc.read_by_name("GVL_IO.bEStopOk", pyads.PLCTYPE_BOOL) is True
+        served_cell.inject("estop")
+        time.sleep(0.05)
+        assert plc.read_by_name("GVL_IO.bEStopOk", pyads.PLCTYPE_BOOL) is False
+        served_cell.inject("clear-faults")
+        time.sleep(0.05)
+        assert plc.read_by_name("GVL_IO.bEStopOk", pyads.PLCTYPE_BOOL) is True
+        served_cell.inject("shift-surface", "1.5")
+        sample_counter = "GVL_IO.stFtIn.nSampleCounter"
+        counter = plc.read_by_name(sample_counter, pyads.PLCTYPE_UDINT)
+        time.sleep(0.05)
+        assert plc.read_by_name(sample_counter, pyads.PLCTYPE_UDINT) != counter
+        served_cell.inject("freeze-sensor")
+        counter = plc.read_by_name("GVL_IO.stFtIn.nSampleCounter", pyads.PLCTYPE_UDINT)
+        time.sleep(0.05)
+        assert plc.read_by_name("GVL_IO.stFtIn.nSampleCounter", pyads.PLCTYPE_UDINT) == counter
+    finally:
+        plc.close()
