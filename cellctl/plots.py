@@ -121,7 +121,9 @@ def plot_overlay(
     ax_z.set_ylabel("position [mm]")
     ax_f.set_ylabel("force [N]")
     ax_f.set_xlabel("time [s]")
-    ax_v.legend(loc="lower right", fontsize=6, ncol=3)
+    ax_z.legend(
+        ax_v.get_lines(), [tr.label for tr in traces], loc="upper right", fontsize=6, ncol=2
+    )
     for ax in (ax_v, ax_z, ax_f):
         ax.grid(True, lw=0.3)
     fig.suptitle(title, fontsize=10)

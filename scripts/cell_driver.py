@@ -12,15 +12,17 @@ values (enum members by name), and ``extends`` names another preset whose params
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import multiprocessing
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 import yaml
 
+import fakes.softplc as softplc
 from fakes.cell import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -33,8 +35,58 @@ _DRAIN_PERIOD_CYCLES = 1000  # the ring holds 2048 samples: drain at least twice
 _UDINT = 1 << 32
 
 
+T = TypeVar("T")
+R = TypeVar("R")
+
+
 class CellDriveError(RuntimeError):
     """The PLC rejected a request or parameter block, or a wait timed out."""
+
+
+# ---- a fresh PLC per run ---------------------------------------------------------------------
+# Loading the project (parsing every ST object) costs far more than running it, and every run
+# needs the PLC in its cold-start state. So a process loads it once and keeps that copy unrun;
+# runs happen in forked children, each of which inherits the unrun copy and uses it once.
+_fresh_runtime: Any = None
+_fresh_used = False
+
+
+def take_fresh_runtime() -> Any:
+    """A runtime in its cold-start state: the process's unrun copy once, then newly loaded ones."""
+    global _fresh_runtime, _fresh_used
+    if _fresh_runtime is None or _fresh_used:
+        _fresh_runtime = softplc.load_project(PLC_PROJECT)
+        _fresh_used = False
+    _fresh_used = True
+    return _fresh_runtime
+
+
+def preload_runtime() -> None:
+    """Load the unrun copy in this process now, so that forked children inherit it."""
+    global _fresh_runtime, _fresh_used
+    if _fresh_runtime is None or _fresh_used:
+        _fresh_runtime = softplc.load_project(PLC_PROJECT)
+        _fresh_used = False
+
+
+def map_isolated(fn: Callable[[T], R], items: Iterable[T], jobs: int = 2) -> list[R]:
+    """``[fn(x) for x in items]``, each call in its own forked child with a cold-start PLC.
+
+    Exceptions raised in a child (assertions included) are raised again here.
+    """
+    preload_runtime()
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(max(1, jobs), maxtasksperchild=1) as pool:
+        return pool.map(fn, list(items), chunksize=1)
+
+
+def run_isolated(fn: Callable[[], R]) -> R:
+    """``fn()`` in a forked child with a cold-start PLC (see ``map_isolated``)."""
+    return map_isolated(_call, [fn], jobs=1)[0]
+
+
+def _call(fn: Callable[[], R]) -> R:
+    return fn()
 
 
 def load_preset(name: str, presets_dir: Path = PRESETS_DIR) -> dict[str, Any]:
@@ -69,7 +121,7 @@ def new_cell(
     friction_mu: float | None = None,
     start_height_mm: float = 100.0,
 ) -> Cell:
-    """A fresh simulated cell: the PLC program loaded anew, the plant with this scenario."""
+    """A fresh simulated cell: a cold-start PLC program, the plant with this scenario."""
     scenario: dict[str, Any] = {
         "name": f"off{surface_offset_mm:+.1f}mm",
         "surface_offset_mm": surface_offset_mm,
@@ -81,7 +133,7 @@ def new_cell(
     if friction_mu is not None:
         scenario["friction_mu"] = friction_mu
     sim = {"plant": plant, "scenario": scenario, "plc_project": str(PLC_PROJECT), "io_map": IO_MAP}
-    return Cell.from_config(sim, base_dir=CONFIG_DIR)
+    return Cell.from_config(sim, base_dir=CONFIG_DIR, runtime=take_fresh_runtime())
 
 
 @dataclass

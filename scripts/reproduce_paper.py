@@ -10,8 +10,9 @@ supervisor uses over ADS, here read and written through the Cell.
 
 Writes one CSV per run to DIR (t_s,z_m,vz_m_per_s,fz_n,state; t from the start of the approach,
 fz_n the unfiltered normal force the PLC measured), one paper-style PNG per run plus an overlay
-per GUARDED plant, and with --json prints a JSON array with one object per run. --check exits 1
-when a target of issue 3 is missed (the list goes to stderr).
+per GUARDED plant, and with --json prints a JSON array with one object per run (the metrics, the
+CSV path, and the fault the PLC latched, if any). --check exits 1 when a target of issue 3 is
+missed (the list goes to stderr).
 """
 
 from __future__ import annotations
@@ -22,7 +23,6 @@ import json
 import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +31,7 @@ sys.path.insert(0, str(REPO))
 
 from cellctl.metrics import ContactMetrics, contact_metrics  # noqa: E402
 from cellctl.plots import RunTrace, plot_overlay, plot_run  # noqa: E402
-from scripts.cell_driver import CellDriver, load_preset, new_cell  # noqa: E402
+from scripts.cell_driver import CellDriver, load_preset, map_isolated, new_cell  # noqa: E402
 
 PAPER_K_E_N_PER_M = 19163.0
 GUARDED_STIFFNESSES_N_PER_M = (1000.0, 3000.0, 19163.0)
@@ -89,6 +89,7 @@ class RunResult:
     state: list[str]
     metrics: ContactMetrics
     force_desired_n: float
+    fault: str | None  # the PLC's latched fault at the end of the run, None when there was none
 
     def row(self, log: str | None) -> dict[str, Any]:
         c, m = self.case, self.metrics
@@ -103,6 +104,7 @@ class RunResult:
             "liftoffs": m.liftoffs,
             "sustained_oscillation": m.sustained_oscillation,
             "log": log,
+            "fault": self.fault,
         }
 
 
@@ -121,7 +123,8 @@ def run_case(case: Case) -> RunResult:
     f_d = float(params.get("fForceDesired", drv.read("GVL_Ads.stParamsActive.fForceDesired")))
     trace = RunTrace(case.run_id, rec.t_s, rec.z_m, rec.vz_m_per_s, rec.fn_n)
     metrics = contact_metrics(trace.t_s, trace.fz_n, f_d, start_s=0.0)
-    return RunResult(case, trace, rec.state, metrics, f_d)
+    fault = drv.fault()
+    return RunResult(case, trace, rec.state, metrics, f_d, None if fault == "NONE" else fault)
 
 
 def write_csv(result: RunResult, path: Path) -> Path:
@@ -150,6 +153,8 @@ def check_targets(rows: Sequence[dict[str, Any]]) -> list[str]:
     for r in rows:
         tc, pk, st = r["contact_time_s"], r["peak_force_n"], r["settle_after_contact_s"]
         cfg = r["config"]
+        if r.get("fault"):
+            need(False, r, f"the PLC faulted ({r['fault']})")
         if tc is None:
             need(False, r, "never touched the surface")
             continue
@@ -194,11 +199,9 @@ def _brief(row: dict[str, Any]) -> str:
 
 
 # ---- CLI ------------------------------------------------------------------------------------
-def _run_all(cases: Sequence[Case], jobs: int) -> list[RunResult]:
-    if jobs <= 1 or len(cases) <= 1:
-        return [run_case(c) for c in cases]
-    with get_context("spawn").Pool(jobs) as pool:
-        return pool.map(run_case, cases, chunksize=1)
+def run_cases(cases: Sequence[Case], jobs: int = 2) -> list[RunResult]:
+    """Every case on its own cold-start PLC, ``jobs`` at a time."""
+    return map_isolated(run_case, cases, jobs)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -215,7 +218,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         cases += paper_cases()
     if args.only in (None, "guarded"):
         cases += guarded_cases()
-    results = _run_all(cases, args.jobs)
+    results = run_cases(cases, args.jobs)
     out: Path = args.out
     rows = []
     for res in results:
