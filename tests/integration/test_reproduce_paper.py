@@ -1,0 +1,116 @@
+"""The paper reproduced on the real PLC program (soft PLC + reference plants), issue 3's targets.
+
+Runs what scripts/reproduce_paper.py runs: the six paper configurations on paper-cell and GUARDED
+on fast-cell and paper-cell over k_e {1000, 3000, 19163} N/m x surface offset {-5, 0, +5} mm,
+each on a cold-start PLC, and checks every target of issue 3 on the metrics of the records.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from scripts.reproduce_paper import Case, check_targets, guarded_cases, paper_cases, run_cases
+
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
+
+GUARDED_GRID = [(c.plant, c.stiffness_n_per_m, c.surface_offset_mm) for c in guarded_cases()]
+
+
+@pytest.fixture(scope="module")
+def rows() -> dict[str, dict[str, Any]]:
+    results = run_cases(paper_cases() + guarded_cases(), jobs=2)
+    return {r.case.run_id: r.row(log=None) for r in results}
+
+
+def _row(
+    rows: dict[str, dict[str, Any]],
+    config: str,
+    plant: str = "paper-cell",
+    k: float = 19163.0,
+    off: float = 0.0,
+) -> dict[str, Any]:
+    key = Case(config, "", plant, k, off, 0.0).run_id
+    return rows[key]
+
+
+def test_every_run_touches_and_every_target_is_met(rows: dict[str, dict[str, Any]]) -> None:
+    assert len(rows) == 6 + 2 * 3 * 3
+    assert check_targets(list(rows.values())) == []
+
+
+def test_impedance_only_falls_slowly_and_spikes(rows: dict[str, dict[str, Any]]) -> None:
+    e1a, e1b = _row(rows, "E1a"), _row(rows, "E1b")
+    assert e1a["fault"] is None and e1b["fault"] is None
+    assert e1a["peak_force_n"] >= 45.0
+    assert 1.8 <= e1a["contact_time_s"] <= 2.8
+    assert e1b["contact_time_s"] >= 4.5
+    # The paper: the stiffer contact gain halves the spike but takes longer to reach 10 N.
+    assert e1b["peak_force_n"] < e1a["peak_force_n"]
+
+
+def test_modulated_approach_is_fast_and_stable_at_3000_but_rings_at_1000(
+    rows: dict[str, dict[str, Any]],
+) -> None:
+    e2a, e2b = _row(rows, "E2a"), _row(rows, "E2b")
+    assert e2a["peak_force_n"] < 40.0
+    assert e2a["contact_time_s"] <= 1.2
+    assert e2a["settle_after_contact_s"] is not None
+    assert e2a["sustained_oscillation"] is False
+    assert e2a["fault"] is None and e2b["fault"] is None  # ringing, not a force-limit retract
+    settle = e2b["settle_after_contact_s"]
+    assert e2b["liftoffs"] > 0 or e2b["sustained_oscillation"] or settle is None or settle > 2.0
+
+
+def test_modulated_throughout_never_settles(rows: dict[str, dict[str, Any]]) -> None:
+    for config in ("E3a", "E3b"):
+        row = _row(rows, config)
+        assert row["fault"] is None
+        assert row["contact_time_s"] is not None
+        assert row["settle_after_contact_s"] is None
+
+
+@pytest.mark.parametrize(("plant", "k", "off"), GUARDED_GRID)
+def test_guarded_beats_the_paper(
+    rows: dict[str, dict[str, Any]], plant: str, k: float, off: float
+) -> None:
+    row = _row(rows, "GUARDED", plant, k, off)
+    assert row["fault"] is None
+    fast = plant == "fast-cell"
+    assert row["peak_force_n"] <= ((11.5 if off == 0.0 else 12.5) if fast else 14.0)
+    assert row["contact_time_s"] <= (1.0 if fast else 2.3)
+    assert row["settle_after_contact_s"] is not None
+    assert row["settle_after_contact_s"] <= (0.35 if fast else 1.0)
+    if fast:
+        assert row["liftoffs"] == 0
+        assert row["sustained_oscillation"] is False
+
+
+def test_target_check_reports_a_miss() -> None:
+    """The shared target check must fail a run that misses (it is what --check relies on)."""
+    bad = {
+        "config": "GUARDED",
+        "plant": "fast-cell",
+        "stiffness_n_per_m": 19163.0,
+        "surface_offset_mm": 0.0,
+        "contact_time_s": 1.2,
+        "peak_force_n": 11.6,
+        "settle_after_contact_s": 0.2,
+        "liftoffs": 0,
+        "sustained_oscillation": False,
+        "log": None,
+        "fault": None,
+    }
+    missed = check_targets([bad])
+    assert len(missed) == 2
+    assert any("peak" in m for m in missed) and any("contact" in m for m in missed)
+    assert check_targets([{**bad, "contact_time_s": 0.9, "peak_force_n": 11.0}]) == []
+    assert (
+        len(
+            check_targets(
+                [{**bad, "contact_time_s": 0.9, "peak_force_n": 11.0, "fault": "FORCE_LIMIT"}]
+            )
+        )
+        == 1
+    )
