@@ -314,3 +314,25 @@ def test_structs_too_big_to_flatten_read_and_write_member_by_member() -> None:
     assert image.read_bytes(IG_PLC_MEMORY, 1001, 7) == whole[1001:1008]
     image.write_bytes(IG_PLC_MEMORY, 3, b"\x7f\x01\x00")  # high byte of [0], all of [1]
     assert obj.stBig.aData[:3] == [struct.unpack("<h", whole[2:3] + b"\x7f")[0], 1, -498]
+
+
+def test_ads_type_ids_follow_twincat() -> None:
+    from fakes.softplc.image_types import POINTER_ADS_TYPE, ads_type_of
+    from fakes.softplc.model import AliasType, PointerType
+    from fakes.softplc.tables import ADST_INT32, ADST_UINT8, ADST_UINT32, ADST_UINT64
+
+    enum = EnumType("E_B", E["BYTE"], {"A": 1})
+    assert ads_type_of(enum) == ADST_UINT8
+    assert ads_type_of(arr(enum, 0, 3)) == ADST_UINT8
+    assert ads_type_of(AliasType("T_N", E["DINT"])) == ADST_INT32
+    assert ads_type_of(E["TIME"]) == ADST_UINT32 and ads_type_of(E["LTIME"]) == ADST_UINT64
+    assert ads_type_of(PointerType(E["LREAL"])) == POINTER_ADS_TYPE == ADST_UINT32
+    assert ads_type_of(arr(SAMPLE, 0, 1)) == ADST_BIGTYPE
+
+
+def test_time_and_date_values_are_their_integer_counts() -> None:
+    gvl = GlobalList("GVL", [v("tDelay", E["TIME"]), v("tLong", E["LTIME"]), v("dtNow", E["DT"])])
+    m = model([], [gvl])
+    image = MemoryImage(m, {"GVL": SimpleNamespace(tDelay=1500, tLong=2**40, dtNow=1_700_000_000)})
+    raw = image.read_bytes(IG_PLC_MEMORY, 0, 24)
+    assert struct.unpack("<I4xQI4x", raw) == (1500, 2**40, 1_700_000_000)
