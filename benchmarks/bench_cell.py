@@ -3,7 +3,8 @@
     python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell]
 
 Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
-(a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold. The real-time
+(a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold, (c) the same
+with every sample read out of the PLC's ring buffer as a supervisor does. The real-time
 factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task). Prints
 one line per phase and a JSON summary.
 """
@@ -55,6 +56,19 @@ def main() -> int:
     print(
         f"GUARDED pass: {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
         f" (ended in {drv.state()})"
+    )
+
+    drv2 = CellDriver(new_cell(args.plant, 0.0, 19163.0))
+    drv2.commit_params({**load_preset(f"guarded-{args.plant}"), "fTraverseLength": 0.0})
+    drv2.request("ARM")
+    drv2.wait_for(lambda: bool(drv2.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv2.start_recording()
+    drv2.request("START_PASS")
+    sim_s, wall_s = _timed(drv2, args.seconds)
+    results["pass_with_samples"] = sim_s / wall_s
+    print(
+        f"pass + sample readout: {sim_s:.1f} s simulated in {wall_s:.2f} s, "
+        f"RTF {sim_s / wall_s:.2f} ({len(drv2.recording().t_s)} samples)"
     )
     print(
         json.dumps(
