@@ -56,6 +56,7 @@ class SuiteResult:
     tests: dict[str, TestResult] = field(default_factory=dict)  # by name, in order of first TEST
     errors: list[str] = field(default_factory=list)  # misuse or a run-time error in the suite
     broken: bool = False  # raised an exception: no longer called
+    called_this_cycle: set[str] = field(default_factory=set)  # TEST names, to spot duplicates
 
 
 @dataclass
@@ -151,6 +152,7 @@ def _call_suites(rt: Any, st: TcUnitState, only_first_unfinished: bool = False) 
         if only_first_unfinished and suite.tests and all(t.finished for t in suite.tests.values()):
             continue
         st.current, st.current_test = suite, None
+        suite.called_this_cycle.clear()
         try:
             obj._body()
         except Exception as exc:  # a run-time error in ST: the suite stops, its tests fail
@@ -198,6 +200,11 @@ def _test(rt: Any, name: str) -> bool:
     st = state_of(rt)
     suite = _current_suite(st, f"TEST('{name}')")
     name = name.strip()
+    if name in suite.called_this_cycle:
+        note = f"TEST('{name}') is declared twice in one cycle: test names must be unique"
+        if note not in suite.errors:
+            suite.errors.append(note)
+    suite.called_this_cycle.add(name)
     test = suite.tests.get(name)
     if test is None:
         test = suite.tests[name] = TestResult(suite.path, name)
@@ -256,6 +263,30 @@ def _record(rt: Any, inst: Any, ok: bool, detail: str, message: str) -> None:
             test.failures.append(text)
 
 
+def _members(o: Any) -> dict[str, Any] | None:
+    """Public attributes of a struct/FB value (generated classes use __slots__), else None."""
+    names: list[str] = []
+    for klass in type(o).__mro__:
+        slots = klass.__dict__.get("__slots__", ())
+        names += [slots] if isinstance(slots, str) else list(slots)
+    if hasattr(o, "__dict__"):
+        names += list(vars(o))
+    public = [n for n in dict.fromkeys(names) if not n.startswith("_") and hasattr(o, n)]
+    return {n: getattr(o, n) for n in public} if public else None
+
+
+def _equal(a: Any, b: Any) -> bool:
+    """Value equality across the runtime's representations (objects compare member by member)."""
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, (bool, int, float, str)) or isinstance(b, (bool, int, float, str)):
+        return bool(a == b)
+    ma, mb = _members(a), _members(b)
+    if ma is not None and mb is not None:
+        return ma.keys() == mb.keys() and all(_equal(ma[k], mb[k]) for k in ma)
+    return bool(a == b)
+
+
 def _show(v: Any) -> str:
     if isinstance(v, bool):
         return "TRUE" if v else "FALSE"
@@ -283,6 +314,10 @@ def make_library() -> Library:
     def exact_assert(rt: Any, inst: Any, exp: Any, act: Any, msg: str) -> None:
         _record(rt, inst, exp == act, f"EXP: {_show(exp)}, ACT: {_show(act)}", msg)
 
+    def any_assert(rt: Any, inst: Any, exp: Any, act: Any, msg: str) -> None:
+        _record(rt, inst, _equal(exp, act), f"EXP: {_show(exp)}, ACT: {_show(act)}", msg)
+
+    lib.function("FB_TestSuite.AssertEquals", context=True)(any_assert)
     for t in _FLOAT_TYPES:
         lib.function(f"FB_TestSuite.AssertEquals_{t}", context=True)(float_assert)
     for t in _EXACT_TYPES:

@@ -155,6 +155,14 @@ VAR_INPUT
 END_VAR
 END_METHOD
 
+METHOD AssertEquals
+VAR_INPUT
+    Expected : ANY;
+    Actual : ANY;
+    Message : STRING(255);
+END_VAR
+END_METHOD
+
 METHOD AssertTrue
 VAR_INPUT
     Condition : BOOL;

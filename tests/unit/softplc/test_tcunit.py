@@ -188,3 +188,36 @@ def test_suites_are_found_in_arrays_nested_fbs_and_gvls() -> None:
     assert [(p, o) for p, _, o in found] == [
         ("GVL_T.aSuites[0]", a), ("GVL_T.aSuites[1]", b), ("PRG.fbHolder.fbInner", c),
     ]  # fmt: skip
+
+
+def test_duplicate_test_names_in_one_cycle_are_reported() -> None:
+    def body(rt: Any, me: Any, cycle: int) -> None:
+        call("TEST", rt, "Same")
+        call("TEST_FINISHED", rt)
+        call("TEST", rt, "Same")
+        call("TEST_FINISHED", rt)
+
+    got = by_id(setup({"Dup": body}))
+    assert "declared twice" in got["PRG_TEST.fbDup::<suite>"].message
+
+
+class Slotted:
+    __slots__ = ("a", "b")
+
+    def __init__(self, a: Any, b: Any) -> None:
+        self.a, self.b = a, b
+
+
+def test_generic_assert_equals_compares_structs_member_by_member() -> None:
+    def body(rt: Any, me: Any, cycle: int) -> None:
+        call("TEST", rt, "Equal")
+        same = Slotted(1, [2.0, 3.0])
+        call("FB_TestSuite.AssertEquals", rt, me, same, Slotted(1, [2.0, 3.0]), "")
+        call("TEST_FINISHED", rt)
+        call("TEST", rt, "Differ")
+        call("FB_TestSuite.AssertEquals", rt, me, Slotted(1, [2.0]), Slotted(1, [2.5]), "deep")
+        call("TEST_FINISHED", rt)
+
+    got = by_id(setup({"Any": body}))
+    assert got["PRG_TEST.fbAny::Equal"].passed
+    assert not got["PRG_TEST.fbAny::Differ"].passed

@@ -24,6 +24,7 @@ METHODS = {
 AssertEquals_LREAL(Expected := 3.0, Actual := 1.0 + 2.0, Delta := 1E-9, Message := 'sum');
 AssertEquals_DINT(Expected := -7, Actual := -15 / 2, Message := 'division truncates');
 AssertTrue(Condition := 5 MOD 3 = 2, Message := 'mod');
+AssertEquals(Expected := 7, Actual := 3 + 4, Message := 'generic');
 TEST_FINISHED();""",
     "Failing": """TEST('Failing');
 AssertEquals_INT(Expected := 4, Actual := 2 + 3, Message := 'deliberately wrong');
