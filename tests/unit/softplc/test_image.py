@@ -336,3 +336,21 @@ def test_time_and_date_values_are_their_integer_counts() -> None:
     image = MemoryImage(m, {"GVL": SimpleNamespace(tDelay=1500, tLong=2**40, dtNow=1_700_000_000)})
     raw = image.read_bytes(IG_PLC_MEMORY, 0, 24)
     assert struct.unpack("<I4xQI4x", raw) == (1500, 2**40, 1_700_000_000)
+
+
+def test_comments_attributes_and_aliases_reach_the_tables() -> None:
+    from fakes.softplc.model import AliasType
+
+    alias = AliasType("T_Counts", E["DINT"], comment="raw sensor counts")
+    gvl = GlobalList(
+        "GVL",
+        [v("nFz", alias, comment="force z [counts]", attributes={"monitoring": "call"})],
+    )
+    image = MemoryImage(model([alias], [gvl]), {"GVL": SimpleNamespace(nFz=-3)})
+    sym = image.lookup("GVL.nFz")
+    assert (sym.type_name, sym.comment, sym.attributes) == (
+        "T_Counts", "force z [counts]", {"monitoring": "call"},
+    )  # fmt: skip
+    entry = image.data_type("T_Counts")
+    assert (entry.base_type, entry.size, entry.comment) == ("DINT", 4, "raw sensor counts")
+    assert image.read_bytes(IG_PLC_MEMORY, 0, 4) == struct.pack("<i", -3)
