@@ -1,12 +1,14 @@
 """``python -m fakes``: serve the simulated cell over ADS, or inject faults into a served one.
 
     python -m fakes serve --config config/sim.yaml [--host H] [--port P] [--net-id N]
-                          [--speed realtime|N|max|stepped] [--project PLCPROJ]
+                          [--speed realtime|N|max|stepped] [--project PLCPROJ] [--files DIR]
     python -m fakes inject --port P [--host H] [--net-id N] COMMAND [ARG]
 
 ``serve`` prints exactly one line, ``listening HOST:PORT net-id NETID``, once it accepts
 connections (``--port 0`` picks a free port), then runs until SIGINT/SIGTERM. ``--project``
-serves a soft PLC project alone (no plant, no I/O map). ``inject`` sends one control command
+serves a soft PLC project alone (no plant, no I/O map). A TwinCAT restart over ADS (system port
+10000: write_control RECONFIG, then RESET) reloads the PLC sources, as a deploy does; the ADS file
+service of port 10000 stores files under ``--files DIR``. ``inject`` sends one control command
 (drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault AXIS, shift-surface MM, estop,
 clear-faults, step N, stats, state) and prints its JSON answer.
 """
@@ -51,6 +53,11 @@ class CellTarget:
     def image(self) -> Any:
         return self.cell.runtime.image
 
+    @property
+    def faults(self) -> Any:
+        """The cell carries the fault methods (freeze_sensor, estop, ...)."""
+        return self.cell
+
     def step(self, cycles: int = 1) -> None:
         self.cell.step(cycles)
 
@@ -65,19 +72,21 @@ def _options(config: Path | None) -> ServiceOptions:
     return ServiceOptions.from_sections(sim.ads, sim.clock, str(config))
 
 
-def _build_target(args: argparse.Namespace) -> tuple[Any, Any]:
-    """(stepped target, object carrying the fault methods)."""
+def _build_target(args: argparse.Namespace) -> Any:
+    """The stepped target: the composed cell, or the bare soft PLC with --project.
+
+    Called again on every TwinCAT restart (RECONFIG, then RESET), which reloads the sources.
+    """
     if args.project is not None:
         from fakes.serve import RuntimeTarget
         from fakes.softplc.runtime import load_project
 
-        return RuntimeTarget(load_project(args.project)), None
+        return RuntimeTarget(load_project(args.project))
     if args.config is None:
         raise SystemExit("serve needs --config config/sim.yaml (or --project PLCPROJ)")
     from fakes.cell import Cell
 
-    cell = Cell.from_config(args.config)
-    return CellTarget(cell), cell
+    return CellTarget(Cell.from_config(args.config))
 
 
 def _log_to_stderr() -> None:
@@ -96,8 +105,12 @@ def serve(args: argparse.Namespace) -> int:
     except OptionsError as exc:
         print(f"serve: {exc}", file=sys.stderr)
         return 2
-    target, faults = _build_target(args)
-    service = CellService.with_options(target, options, fault_target=faults)
+    service = CellService.with_options(
+        _build_target(args),
+        options,
+        files_root=args.files,
+        reload=lambda: _build_target(args),
+    )
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
@@ -133,6 +146,9 @@ def main(argv: list[str] | None = None) -> int:
     p_serve = sub.add_parser("serve", help="serve the simulated cell over ADS")
     p_serve.add_argument("--config", type=Path, help="config/sim.yaml")
     p_serve.add_argument("--project", type=Path, help="serve this .plcproj alone (no plant)")
+    p_serve.add_argument(
+        "--files", type=Path, help="directory behind the ADS file service (default: a temp dir)"
+    )
     p_serve.add_argument("--host", help="bind address (default 127.0.0.1)")
     p_serve.add_argument("--port", type=int, help="TCP port (0 picks a free one)")
     p_serve.add_argument("--net-id", help=f"AMS NetId of the target (default {DEFAULT_NET_ID})")

@@ -14,16 +14,23 @@ shift-surface {mm}, estop, clear-faults), each mapped onto the cell method of th
 
 from __future__ import annotations
 
+import tempfile
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 from typing import Any, Protocol
+
+import structlog
 
 from fakes.ads.clock import PERIOD_NS, CycleClock, parse_speed
 from fakes.ads.codec import parse_net_id
+from fakes.ads.constants import AdsState
 from fakes.ads.control import PORT_CONTROL, ControlPort
 from fakes.ads.server import DEFAULT_NET_ID, AdsServer
 from fakes.softplc.tables import PlcImage
+
+log = structlog.get_logger(__name__)
 
 DROP_AFTER_ANSWER_S = 0.05  # "drop" closes the sockets just after its own answer went out
 
@@ -107,6 +114,11 @@ class ServiceOptions:
         return new
 
 
+def _faults_of(target: object) -> object:
+    """The object carrying a target's fault methods (``target.faults``, else the target)."""
+    return getattr(target, "faults", target)
+
+
 class SteppedTarget(Protocol):
     """What the service runs: a PLC image and a way to execute PLC cycles."""
 
@@ -136,7 +148,11 @@ class CellService:
 
     @classmethod
     def with_options(
-        cls, target: SteppedTarget, options: ServiceOptions, fault_target: object | None = None
+        cls,
+        target: SteppedTarget,
+        options: ServiceOptions,
+        files_root: Path | None = None,
+        reload: Callable[[], SteppedTarget] | None = None,
     ) -> CellService:
         return cls(
             target,
@@ -144,7 +160,8 @@ class CellService:
             host=options.host,
             port=options.port,
             speed=options.speed,
-            fault_target=fault_target,
+            files_root=files_root,
+            reload=reload,
         )
 
     def __init__(
@@ -156,15 +173,30 @@ class CellService:
         speed: float | None = 1.0,
         period_ns: int = PERIOD_NS,
         fault_target: object | None = None,
+        files_root: Path | None = None,
+        reload: Callable[[], SteppedTarget] | None = None,
     ) -> None:
         self.target = target
         self.period_ns = period_ns
-        self.server = AdsServer(target.image, net_id=net_id, host=host, port=port)
+        self._files_tmp: tempfile.TemporaryDirectory[str] | None = None
+        if files_root is None:
+            self._files_tmp = tempfile.TemporaryDirectory(prefix="cellctl-ads-files-")
+            files_root = Path(self._files_tmp.name)
+        self.files_root = files_root
+        self.server = AdsServer(
+            target.image, net_id=net_id, host=host, port=port, files_root=files_root
+        )
+        self.server.system.on_transition(self._system_changed)
         self.clock = CycleClock(self._cycle, self.server.lock, speed=speed, period_ns=period_ns)
         self.control = ControlPort()
         self.server.add_port(PORT_CONTROL, self.control, locked=False)
-        self._fault_target = fault_target if fault_target is not None else target
+        self._explicit_faults = fault_target
+        self._fault_target = fault_target if fault_target is not None else _faults_of(target)
         self._service_cycles = 0
+        self._reload = reload
+        self._reload_thread: threading.Thread | None = None
+        self.reloads = 0
+        self.reload_error: str | None = None
         self._register_commands()
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -176,7 +208,11 @@ class CellService:
 
     def stop(self) -> None:
         self.clock.stop()
+        if self._reload_thread is not None:
+            self._reload_thread.join(30.0)
         self.server.stop()
+        if self._files_tmp is not None:
+            self._files_tmp.cleanup()
 
     def __enter__(self) -> CellService:
         return self.start()
@@ -206,6 +242,38 @@ class CellService:
         """Run ``cycles`` PLC cycles now (stepped mode)."""
         self.clock.advance(cycles)
 
+    # --- TwinCAT restart: reload the program ----------------------------------------------
+
+    def _system_changed(self, old: AdsState, new: AdsState) -> None:
+        # CONFIG -> RUN is TwinCAT's restart, which loads the boot project: the fake reloads its
+        # program. Loading takes a while, so it runs beside the clock; until it is done the
+        # system reads INIT and port 851 does not exist, as on a target that is starting.
+        if self._reload is None or old != AdsState.CONFIG or new != AdsState.RUN:
+            return
+        self.server.system.state = AdsState.INIT
+        self._reload_thread = threading.Thread(target=self._do_reload, name="plc-reload")
+        self._reload_thread.daemon = True
+        self._reload_thread.start()
+
+    def _do_reload(self) -> None:
+        assert self._reload is not None
+        try:
+            target = self._reload()
+        except Exception as exc:  # a broken program leaves TwinCAT in CONFIG with an error
+            log.error("reloading the PLC program failed", error=str(exc))
+            with self.server.lock:
+                self.reload_error = str(exc)
+                self.server.system.state = AdsState.CONFIG
+            return
+        with self.server.lock:
+            self.target = target
+            if self._explicit_faults is None:
+                self._fault_target = _faults_of(target)
+            self.server.load(target.image)
+            self.server.system.state = AdsState.RUN
+            self.reloads += 1
+            self.reload_error = None
+
     # --- control commands -----------------------------------------------------------------
 
     def stats(self) -> dict[str, Any]:
@@ -216,6 +284,8 @@ class CellService:
             "notifications": asdict(self.server.plc.notifications.stats),
             "connections": self.server.connection_count(),
             "service_cycles": self._service_cycles,
+            "reloads": self.reloads,
+            "reload_error": self.reload_error,
         }
 
     def _register_commands(self) -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from types import TracebackType
 from typing import Protocol
 
@@ -46,6 +47,7 @@ from fakes.ads.constants import (
     Command,
     filetime_from_unix_ns,
 )
+from fakes.ads.files import FileService
 from fakes.ads.plc_port import PlcPort
 from fakes.ads.system_port import SystemPort
 from fakes.ads.transport import DEFAULT_QUEUE_BYTES, Connection, TcpServer, TransportStats
@@ -84,11 +86,13 @@ class AdsServer:
         lock: threading.RLock | None = None,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         queue_bytes: int = DEFAULT_QUEUE_BYTES,
+        files_root: Path | None = None,
     ) -> None:
         self.net_id = parse_net_id(net_id)
         self.lock = lock if lock is not None else threading.RLock()
         self.plc = PlcPort(image, self.net_id, PORT_PLC)
-        self.system = SystemPort(PORT_SYSTEM)
+        self.files = FileService(files_root) if files_root is not None else None
+        self.system = SystemPort(PORT_SYSTEM, self.files)
         self.system.on_transition(self._system_changed)
         self.answer_delay_s = 0.0
         self.stats = ServerStats()
@@ -106,6 +110,8 @@ class AdsServer:
 
     def stop(self) -> None:
         self._tcp.stop()
+        if self.files is not None:
+            self.files.close_all()
 
     def __enter__(self) -> AdsServer:
         return self.start()
@@ -208,6 +214,8 @@ class AdsServer:
     def _on_close(self, conn: Connection) -> None:
         with self.lock:
             self.plc.drop_connection(conn)
+            if self.files is not None:
+                self.files.drop_connection(conn)
 
     def _system_changed(self, old: AdsState, new: AdsState) -> None:
         # Leaving RUN unloads the PLC port: TwinCAT invalidates handles and notifications, and a

@@ -1,5 +1,7 @@
 """AMS port 10000 of the fake target: the TwinCAT system service's state machine.
 
+It also serves the ADS file service (``fakes.ads.files``) when given a sandbox.
+
 ``write_control`` drives TwinCAT's system state as on a real target: RECONFIG (16) switches to
 CONFIG (reads 15), RESET (2) restarts into RUN (reads 5), STOP (6) stops the runtime; RUN (5) is
 accepted from STOP. While the system is not in RUN the PLC port 851 does not exist (the router
@@ -32,6 +34,7 @@ from fakes.ads.constants import (
     AdsState,
     Command,
 )
+from fakes.ads.files import FILE_GROUPS, FileRefused, FileService
 from fakes.ads.transport import Connection
 
 SYSTEM_DEVICE_NAME = "TwinCAT System"
@@ -51,8 +54,9 @@ StateListener = Callable[[AdsState, AdsState], None]
 class SystemPort:
     """Services of AMS port 10000."""
 
-    def __init__(self, port: int) -> None:
+    def __init__(self, port: int, files: FileService | None = None) -> None:
         self.port = port
+        self.files = files
         self.state = AdsState.RUN
         self._listeners: list[StateListener] = []
 
@@ -85,8 +89,28 @@ class SystemPort:
             return encode_state(0, self.state, 0)
         if isinstance(request, WriteControlRequest):
             return encode_result(self.request_state(request.ads_state))
+        if (
+            self.files is not None
+            and isinstance(request, ReadWriteRequest | WriteRequest)
+            and request.index_group in FILE_GROUPS
+        ):
+            return self._file_request(conn, request)
         if isinstance(request, ReadRequest | ReadWriteRequest):
             return encode_data_response(ADSERR_DEVICE_INVALIDGRP, b"")
         if isinstance(request, WriteRequest):
             return encode_result(ADSERR_DEVICE_INVALIDGRP)
         return encode_error(command, ADSERR_DEVICE_SRVNOTSUPP)
+
+    def _file_request(self, conn: Connection, request: ReadWriteRequest | WriteRequest) -> bytes:
+        assert self.files is not None
+        read_length = request.read_length if isinstance(request, ReadWriteRequest) else 0
+        try:
+            data = self.files.handle(
+                conn, request.index_group, request.index_offset, request.data, read_length
+            )
+            code = 0
+        except FileRefused as exc:
+            data, code = b"", exc.code
+        if isinstance(request, WriteRequest):
+            return encode_result(code)
+        return encode_data_response(code, data)
