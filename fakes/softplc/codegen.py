@@ -378,6 +378,7 @@ class ModuleGen:
         pc = self.pc
         ctx = FnCtx(pc, ci.file, owner, ci.kind, ci.name)
         ctx.callable = ci
+        ctx.aliases = {}
         em = self.em
         g = StmtGen(ctx)
         prologue: list[tuple[str, SourceLocation | None]] = []
@@ -415,6 +416,8 @@ class ModuleGen:
             prologue.append((f"{ctx.ret.pyname} = {default_code(pc, ci.ret_type)}", ci.loc))
         g.cur_line = ci.loc.line
         lines = g.block(ci.body, 0) if ci.body is not None else []
+        for alias, source in ctx.aliases.items():
+            em.emit(depth, f"{alias} = {source}", ci.loc)
         for text, loc in prologue:
             em.emit(depth, text, loc)
         em.emit_lines(depth, lines, ci.file)

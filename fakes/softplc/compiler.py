@@ -73,6 +73,8 @@ class ProjectCompiler:
         self.struct_units: dict[str, tuple[StructType, SourceUnit, Any]] = {}
         self.calls = Calls(self)
         self.layouts: Any = None
+        self.referenced_names: set[str] = set()
+        self.qualified_assigned: set[str] = set()
         self.missing_libs: list[str] = []  # referenced libraries the soft PLC does not have
         self.extra_names: dict[str, Any] = {}  # Python implementations the module refers to
 
@@ -94,6 +96,11 @@ class ProjectCompiler:
                 self._build_pou(u)
         for info in self.pous.values():
             self._link_base(info)
+        from fakes.softplc.stmts import qualified_assignments, referenced_names
+
+        bodies = [b for b in self._all_bodies() if b is not None]
+        self.referenced_names = referenced_names(bodies)
+        self.qualified_assigned = qualified_assignments(bodies)
         data_types: dict[str, DataType] = {}
         for key, t in self.types.types.items():
             if isinstance(t, (StructType, EnumType, AliasType, PouType)):
@@ -107,6 +114,16 @@ class ProjectCompiler:
             tasks=self.tasks,
         )
         return self.model
+
+    def _all_bodies(self) -> list[Any]:
+        out: list[Any] = []
+        for u in self.units:
+            out.append(u.body)
+            out.extend(b for _, b in u.methods)
+            out.extend(b for _, b, _ in u.actions)
+            for p in u.properties:
+                out.extend((p.get_body, p.set_body))
+        return out
 
     def _register(self, u: SourceUnit) -> None:
         d = u.decl
@@ -536,7 +553,7 @@ class ProjectCompiler:
             cv = self.const_of(d)
             if cv is not NOCONST:
                 return Ex(repr(cv), var.type, const=cv, decl=var)
-        code = f"{gi.pyname}.{var.name}"
+        code = g.ctx.alias(f"{gi.pyname}.{var.name}", var.type, f"g_{gi.name}_{var.name}")
         ex = Ex(
             code,
             var.type,

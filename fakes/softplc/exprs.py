@@ -73,6 +73,17 @@ class FnCtx:
         self.pre: list[str] = []
         self.loops: list[dict[str, Any]] = []
         self.callable: CallableInfo | None = None
+        # Aggregate members (struct, array, FB instance) never change identity (assignments
+        # copy in place), so a body may hold them in Python locals: alias -> source code.
+        self.aliases: dict[str, str] | None = None
+        self.counters: dict[int, tuple[str, int, int]] = {}  # id(VarDecl) -> (local, lo, hi)
+
+    def alias(self, code: str, t: Any, stem: str) -> str:
+        if self.aliases is None or not _is_stable_aggregate(t):
+            return code
+        name = "_a_" + stem
+        self.aliases.setdefault(name, code)
+        return name if self.aliases[name] == code else code
 
     def new_tmp(self, stem: str = "t") -> str:
         self.tmp += 1
@@ -437,6 +448,15 @@ class ExprGen:
         key = name.lower()
         lv = ctx.locals.get(key)
         if lv is not None:
+            counter = ctx.counters.get(id(lv.item.var))
+            if counter is not None:
+                return Ex(
+                    counter[0],
+                    lv.item.var.type,
+                    decl=lv.item.var,
+                    kind="value",
+                    extra={"range": (counter[1], counter[2])},
+                )
             return self.auto_deref(self.local_ex(lv))
         if key == "this" and ctx.owner is not None:
             return Ex("self", ctx.owner.model, kind="this")
@@ -478,6 +498,17 @@ class ExprGen:
             return ex
         base = f"{holder.pyname}_stat" if var.section is VarSection.STAT else obj
         code = f"{base}.{py_attr(var.name, var.source)}"
+        counter = self.ctx.counters.get(id(var)) if base == "self" else None
+        if counter is not None:
+            return Ex(
+                counter[0],
+                var.type,
+                decl=var,
+                kind="value",
+                extra={"range": (counter[1], counter[2])},
+            )
+        if base in ("self", f"{holder.pyname}_stat"):
+            code = self.ctx.alias(code, var.type, f"{'s_' if base != 'self' else ''}{var.name}")
         return Ex(
             code,
             var.type,
@@ -516,8 +547,12 @@ class ExprGen:
                 flat_const += (s.const - lo) * st
                 continue
             all_const = False
-            srng = value_range(s.type) if s.exact else None
+            srng = s.extra.get("range") or (value_range(s.type) if s.exact else None)
             if srng is not None and lo <= srng[0] and srng[1] <= hi:
+                idx = s.code if lo == 0 else f"({s.code} - {lo})"
+            elif srng is not None and lo <= srng[0] and len(t.dims) == 1:
+                # cannot be below the lower bound; above the upper one Python's IndexError
+                # faults the cycle just as _ix would
                 idx = s.code if lo == 0 else f"({s.code} - {lo})"
             else:
                 idx = f"_ix({s.code}, {lo}, {hi})"
@@ -629,6 +664,13 @@ class ExprGen:
         code = f"{obj}.{prop.getter.pyname}()"
         store = f"{obj}.{prop.setter.pyname}({{}})" if prop.setter is not None else None
         return Ex(code, prop.type, store=store, kind="place", extra={"prop": prop})
+
+
+def _is_stable_aggregate(t: Any) -> bool:
+    t = unalias(t)
+    if isinstance(t, (StructType, ArrayType)):
+        return True
+    return isinstance(t, PouType) and t.kind in (PouKind.FUNCTION_BLOCK, PouKind.PROGRAM)
 
 
 def _nonneg(a: Ex) -> bool:

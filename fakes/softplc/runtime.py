@@ -80,6 +80,8 @@ class Runtime:
             return exc
         if isinstance(exc, AttributeError) and "NoneType" in message:
             message = "access through an invalid (unset) reference or interface"
+        if isinstance(exc, IndexError):
+            message = "array index out of bounds"
         return PlcRuntimeError(message.split(": ", 1)[-1] if loc else message, loc)
 
     def library_state(self, name: str) -> dict[str, Any]:

@@ -8,9 +8,110 @@ import blark.transform as tf
 
 from fakes.softplc.exprs import ExprGen
 from fakes.softplc.model import PouKind, PouType, VarSection
-from fakes.softplc.typesys import BOOL, NOCONST, Ex, is_bool, is_intlike, unalias
+from fakes.softplc.typesys import BOOL, NOCONST, Ex, is_bool, is_intlike, unalias, value_range
 
 Line = tuple[int, str, int]  # (indent depth, code, ST line)
+
+
+def _walk(node: Any) -> Any:
+    if isinstance(node, list):
+        for x in node:
+            yield from _walk(x)
+        return
+    if hasattr(node, "__dataclass_fields__"):
+        yield node
+        for name in node.__dataclass_fields__:
+            if name != "meta":
+                yield from _walk(getattr(node, name))
+
+
+def _root_name(v: Any) -> str | None:
+    if isinstance(v, tf.SimpleVariable):
+        return str(v.name).lower()
+    if isinstance(v, tf.MultiElementVariable):
+        last = v.elements[-1] if v.elements else None
+        if isinstance(last, tf.FieldSelector) and isinstance(last.field, tf.SimpleVariable):
+            return str(last.field.name).lower()
+        return str(v.name.name).lower()
+    return None
+
+
+def scan_body(stl: Any) -> tuple[set[str], set[str]]:
+    """(lower-case names assigned anywhere in the statements, every lower-case name used)."""
+    assigned: set[str] = set()
+    names: set[str] = set()
+    for n in _walk(stl):
+        if isinstance(n, tf.SimpleVariable):
+            names.add(str(n.name).lower())
+        elif isinstance(n, tf.AssignmentStatement):
+            for v in n.variables:
+                r = _root_name(v)
+                if r:
+                    assigned.add(r)
+                if isinstance(v, tf.MultiElementVariable):
+                    assigned.add(str(v.name.name).lower())
+        elif isinstance(n, tf.ForStatement):
+            r = _root_name(n.control)
+            if r:
+                assigned.add(r)
+        elif isinstance(n, (tf.SetStatement, tf.ResetStatement, tf.ReferenceAssignmentStatement)):
+            r = _root_name(n.variable)
+            if r:
+                assigned.add(r)
+        elif isinstance(n, tf.FunctionCall) and not _is_builtin_call(n):
+            for p in n.parameters:  # outputs, and inputs that may bind a VAR_IN_OUT
+                r = _root_name(p.value) if p.value is not None else None
+                if r:
+                    assigned.add(r)
+    return assigned, names
+
+
+def _is_builtin_call(n: Any) -> bool:
+    from fakes.softplc.builtins import BUILTINS, conversion
+
+    if not isinstance(n.name, tf.SimpleVariable):
+        return False
+    key = str(n.name.name).upper()
+    return key in BUILTINS or conversion(key) is not None
+
+
+def qualified_assignments(bodies: list[Any]) -> set[str]:
+    """Lower-case member names assigned through a qualified path anywhere (``MAIN.i := 1``)."""
+    out: set[str] = set()
+    for body in bodies:
+        for n in _walk(body):
+            targets: list[Any] = []
+            if isinstance(n, tf.AssignmentStatement):
+                targets = list(n.variables)
+            elif isinstance(n, (tf.OutputParameterAssignment, tf.InputParameterAssignment)):
+                targets = [n.value]
+            for v in targets:
+                if isinstance(v, tf.MultiElementVariable):
+                    r = _root_name(v)
+                    if r:
+                        out.add(r)
+    return out
+
+
+def referenced_names(bodies: list[Any]) -> set[str]:
+    """Lower-case names of variables ever taken by ADR/REF/REF= (conservative, by name)."""
+    out: set[str] = set()
+    for body in bodies:
+        for n in _walk(body):
+            if isinstance(n, tf.ReferenceAssignmentStatement):
+                r = _root_name(n.expression)
+                if r:
+                    out.add(r)
+            elif (
+                isinstance(n, tf.FunctionCall)
+                and isinstance(n.name, tf.SimpleVariable)
+                and str(n.name.name).upper() in ("ADR", "REF", "ADR2")
+            ):
+                for p in n.parameters:
+                    r = _root_name(getattr(p, "value", None))
+                    if r:
+                        out.add(r)
+    return out
 
 
 def tabbed(depth: int, text: str, line: int) -> Line:
@@ -275,6 +376,8 @@ class StmtGen(ExprGen):
             raise self.err(s, "FOR ... BY needs a non-zero constant step", "")
         st = int(step.const)
         a = self.coerce(start, ctl.type, s, "FOR start")
+        if self._fast_for_ok(s, ctl):
+            return out + self.fast_for(s, ctl, start, stop, a, st, depth, line)
         b_tmp = self.ctx.new_tmp("e")
         out.append((depth, f"{b_tmp} = {stop.code}", line))
         out.append((depth, ctl.store.format(a), line))  # type: ignore[union-attr]
@@ -287,6 +390,75 @@ class StmtGen(ExprGen):
         finally:
             self.ctx.loops.pop()
         out.append((depth + 1, incr, line))
+        return out
+
+    def _fast_for_ok(self, s: Any, ctl: Ex) -> bool:
+        """A FOR loop may keep its counter in a Python local when nothing but the loop itself
+        can change the counter: a local or own member, not assigned in the body, never taken by
+        reference anywhere, and (for a member) no call in the body that could reach ``self``."""
+        var = ctl.decl
+        if var is None or not is_intlike(var.type) or ctl.extra.get("ref_holder") is not None:
+            return False
+        is_local = bool(ctl.extra.get("local"))
+        if (not is_local and not ctl.code.startswith("self.")) or "[" in ctl.code:
+            return False
+        key = var.name.lower()
+        if ctl.code.count(".") > 1 or key in self.pc.referenced_names:
+            return False
+        assigned, names = scan_body(s.statements)
+        if key in assigned:
+            return False
+        if is_local:
+            return True
+        owner = self.ctx.owner
+        if owner is None or owner.interfaces or key in self.pc.qualified_assigned:
+            return False
+        if names & {"this", "super"}:
+            return False
+        return not any(
+            owner.find_method(n) or owner.find_action(n) or owner.find_prop(n) for n in names
+        )
+
+    def fast_for(self, s: Any, ctl: Ex, start: Ex, stop: Ex, a: str, st: int, depth: int,
+                 line: int) -> list[Line]:  # fmt: skip
+        from fakes.softplc.typesys import coerce as _coerce
+
+        out: list[Line] = []
+        var = ctl.decl
+        is_local = bool(ctl.extra.get("local"))
+        loop_var = ctl.code if is_local else self.ctx.new_tmp("i")
+        s_tmp, e_tmp = self.ctx.new_tmp("s"), self.ctx.new_tmp("e")
+        out.append((depth, f"{s_tmp} = {a}", line))
+        out.append((depth, f"{e_tmp} = {stop.code}", line))
+        out.append((depth, ctl.store.format(s_tmp), line))  # type: ignore[union-attr]
+        end = f"{e_tmp} + 1" if st > 0 else f"{e_tmp} - 1"
+        out.append((depth, f"for {loop_var} in range({s_tmp}, {end}, {st}):", line))
+        if not is_local:
+            out.append((depth + 1, ctl.store.format(loop_var), line))  # type: ignore[union-attr]
+        rng = value_range(var.type)
+        if start.const is not NOCONST and stop.const is not NOCONST and rng is not None:
+            lo, hi = sorted((int(start.const), int(stop.const)))
+            lo, hi = max(lo, rng[0]), min(hi, rng[1])
+        else:
+            lo, hi = rng if rng is not None else (0, -1)
+        saved = self.ctx.counters.get(id(var))
+        self.ctx.counters[id(var)] = (loop_var, lo, hi)
+        self.ctx.loops.append({})
+        try:
+            out.extend(self.block(s.statements, depth + 1))
+        finally:
+            self.ctx.loops.pop()
+            if saved is None:
+                del self.ctx.counters[id(var)]
+            else:
+                self.ctx.counters[id(var)] = saved
+        # the counter ends one step past the last value, as TwinCAT leaves it
+        ran = f"{s_tmp} <= {e_tmp}" if st > 0 else f"{s_tmp} >= {e_tmp}"
+        final = _coerce(Ex(f"{loop_var} + {st}", var.type, exact=False), var.type,
+                        self.loc(s), "FOR counter", self.pc.pous)  # fmt: skip
+        out.append((depth, "else:", line))
+        out.append((depth + 1, f"if {ran}:", line))
+        out.append((depth + 2, ctl.store.format(final), line))  # type: ignore[union-attr]
         return out
 
     def while_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
