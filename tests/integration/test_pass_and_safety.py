@@ -114,6 +114,31 @@ def _full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> None:
     assert drv.cell.plant.surface_distance_m > 0.04  # at the retract height (50 mm)
 
 
+def _hold_freezes_the_traverse_and_keeps_the_force() -> None:
+    drv = _start(friction_mu=0.3, traverse_m=0.05)
+    drv.request("START_PASS")
+    drv.wait_for(lambda: drv.state() == "TRAVERSE", 2.0, "TRAVERSE")
+    drv.run_for(0.5)
+    drv.request("HOLD")
+    assert drv.state() == "HOLD"
+    x_hold = drv.cell.plant.position_m[0]
+    t_hold = drv.cell.time_s
+    drv.run_for(1.0)
+    # The path stands (only the servo's tracking lag of a fraction of a mm is made up) ...
+    assert abs(drv.cell.plant.position_m[0] - x_hold) < 1e-3
+    # ... and the force is held on the surface all the while.
+    rec = drv.recording()
+    t_abs = rec.t_s + (drv.cell.time_s - rec.t_s[-1])
+    held = t_abs >= t_hold
+    dev = max_deviation_n(t_abs[held], rec.fn_n[held], F_D_N, t_hold, drv.cell.time_s)
+    assert dev is not None and dev <= TRAVERSE_BAND_N
+    drv.request("RESUME")
+    assert drv.state() == "TRAVERSE"
+    drv.wait_for(lambda: drv.state() == "IDLE", 6.0, "the pass to end in IDLE")
+    assert drv.fault() == "NONE"
+    assert drv.cell.plant.position_m[0] == pytest.approx(0.05, abs=1e-3)
+
+
 # ---- retract faults ------------------------------------------------------------------------
 def _force_limit_retracts() -> None:
     drv = _start(overrides={"fForceLimit": 25.0})
@@ -233,6 +258,10 @@ def _workspace_limit_stops() -> None:
 
 def test_full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> None:
     run_isolated(_full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly)
+
+
+def test_hold_freezes_the_traverse_and_keeps_the_force() -> None:
+    run_isolated(_hold_freezes_the_traverse_and_keeps_the_force)
 
 
 def test_force_limit_retracts() -> None:
