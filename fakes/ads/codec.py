@@ -34,7 +34,7 @@ Command payloads (request -> response)::
                         mode u32, max delay u32,
                         cycle time u32, reserved[16]    (times in 100 ns)
     7 delete notif.     handle u32                      -> result u32
-    8 device notif.     (server -> client, no response) see ``encode_notification``
+    8 device notif.     (server -> client, no response) see ``fakes.ads.stream``
     9 read/write        ig u32, io u32, read length u32,-> result u32, length u32, data
                         write length u32, data
 """
@@ -61,9 +61,6 @@ _STATE = struct.Struct("<IHH")
 _CONTROL = struct.Struct("<HHI")
 _ADD_NOTE = struct.Struct("<IIIIII16s")
 _DEVICE_INFO = struct.Struct("<IBBH16s")
-_NOTE_HEAD = struct.Struct("<II")
-_STAMP_HEAD = struct.Struct("<QI")
-_SAMPLE_HEAD = struct.Struct("<II")
 
 DEFAULT_MAX_FRAME_BYTES = 16 * 1024 * 1024  # bound on one AMS/TCP frame; larger closes the link
 
@@ -389,61 +386,3 @@ def decode_add_notification(data: bytes) -> tuple[int, int]:
     _need(data, 8, "add notification response")
     result, handle = _RESULT_LENGTH.unpack_from(data)
     return int(result), int(handle)
-
-
-# --- Device notification stream (command 8) ---------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Stamp:
-    """Samples taken at one instant; ``filetime`` counts 100 ns since 1601-01-01 UTC."""
-
-    filetime: int
-    samples: tuple[tuple[int, bytes], ...]  # (notification handle, data)
-
-
-def encode_notification(stamps: list[Stamp]) -> bytes:
-    """Payload of a device notification::
-
-        +--------+--------+----------------------------------------------------------+
-        | length | stamps | stamp 1 .. n                                             |
-        | u32    | u32    |  +----------+---------+------------------------------+   |
-        +--------+--------+  | FILETIME | samples | sample: handle u32, size u32, |   |
-                             | u64      | u32     |         data[size]            |   |
-                             +----------+---------+------------------------------+   |
-
-    ``length`` counts the bytes after itself (stamps field included).
-    """
-    parts = [b""]
-    for stamp in stamps:
-        parts.append(_STAMP_HEAD.pack(stamp.filetime, len(stamp.samples)))
-        for handle, data in stamp.samples:
-            parts.append(_SAMPLE_HEAD.pack(handle, len(data)))
-            parts.append(data)
-    body = _U32.pack(len(stamps)) + b"".join(parts)
-    return _U32.pack(len(body)) + body
-
-
-def decode_notification(data: bytes) -> list[Stamp]:
-    _need(data, _NOTE_HEAD.size, "device notification")
-    length, count = _NOTE_HEAD.unpack_from(data)
-    if length != len(data) - 4:
-        raise PayloadError(f"notification announces {length} bytes, carries {len(data) - 4}")
-    pos = _NOTE_HEAD.size
-    stamps: list[Stamp] = []
-    for _ in range(count):
-        _need(data, pos + _STAMP_HEAD.size, "notification stamp")
-        filetime, n_samples = _STAMP_HEAD.unpack_from(data, pos)
-        pos += _STAMP_HEAD.size
-        samples: list[tuple[int, bytes]] = []
-        for _ in range(n_samples):
-            _need(data, pos + _SAMPLE_HEAD.size, "notification sample")
-            handle, size = _SAMPLE_HEAD.unpack_from(data, pos)
-            pos += _SAMPLE_HEAD.size
-            _need(data, pos + size, "notification sample data")
-            samples.append((handle, bytes(data[pos : pos + size])))
-            pos += size
-        stamps.append(Stamp(filetime, tuple(samples)))
-    if pos != len(data):
-        raise PayloadError(f"{len(data) - pos} bytes left after the last notification stamp")
-    return stamps

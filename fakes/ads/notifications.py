@@ -21,8 +21,6 @@ from dataclasses import dataclass, field
 from fakes.ads.codec import (
     AddNotificationRequest,
     AmsHeader,
-    Stamp,
-    encode_notification,
     encode_packet,
 )
 from fakes.ads.constants import (
@@ -33,6 +31,7 @@ from fakes.ads.constants import (
     Command,
     TransMode,
 )
+from fakes.ads.stream import Stamp, encode_notification
 from fakes.ads.transport import Connection
 from fakes.softplc.tables import ImageError, PlcImage
 

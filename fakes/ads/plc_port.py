@@ -13,7 +13,7 @@ import itertools
 import struct
 from dataclasses import dataclass
 
-from fakes.ads import entries
+from fakes.ads import entries, sums
 from fakes.ads.codec import (
     AddNotificationRequest,
     AmsHeader,
@@ -330,21 +330,21 @@ class PlcPort:
             if ig == ADSIGRP_SUMUP_READ:
                 return self._sum_read(conn, io, data, read_length)
             if ig == ADSIGRP_SUMUP_WRITE:
-                items = entries.decode_sum_write(data, io)
+                items = sums.decode_sum_write(data, io)
                 codes = [self._write_code(conn, g, o, d) for g, o, d in items]
                 return b"".join(_U32.pack(c) for c in codes)
             if ig == ADSIGRP_SUMUP_READWRITE:
                 return self._sum_read_write(conn, header, io, data)
             if ig == ADSIGRP_SUMUP_ADDDEVNOTE:
                 out = []
-                for note in entries.decode_sum_add_notifications(data, io):
+                for note in sums.decode_sum_add_notifications(data, io):
                     result, handle = self.notifications.add(
                         conn, header.source_net_id, header.source_port, note
                     )
                     out.append(struct.pack("<II", result, handle))
                 return b"".join(out)
             if ig == ADSIGRP_SUMUP_DELDEVNOTE:
-                handles = entries.decode_sum_handles(data, io)
+                handles = sums.decode_sum_handles(data, io)
                 return b"".join(_U32.pack(self.notifications.delete(conn, h)) for h in handles)
         except PayloadError as exc:
             raise _Refused(ADSERR_DEVICE_INVALIDDATA) from exc
@@ -354,7 +354,7 @@ class PlcPort:
         raise _Refused(ADSERR_DEVICE_INVALIDGRP)
 
     def _sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
-        items = entries.decode_sum_read(data, count)
+        items = sums.decode_sum_read(data, count)
         codes: list[bytes] = []
         blocks: list[bytes] = []
         for ig, io, length in items:
@@ -374,7 +374,7 @@ class PlcPort:
     def _sum_read_write(
         self, conn: Connection, header: AmsHeader, count: int, data: bytes
     ) -> bytes:
-        items = entries.decode_sum_read_write(data, count)
+        items = sums.decode_sum_read_write(data, count)
         heads: list[bytes] = []
         blocks: list[bytes] = []
         for ig, io, read_length, write_data in items:

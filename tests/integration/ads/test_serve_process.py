@@ -156,7 +156,12 @@ def test_stdout_carries_only_the_listening_line(served: Served) -> None:
         # State changes are logged: the log must go to stderr, never to stdout.
         system.write_control(16, 0, 0, pyads.PLCTYPE_INT)
         system.write_control(2, 0, 0, pyads.PLCTYPE_INT)
+        # The restart reloads the project: INIT (3) until it is loaded, then RUN (5).
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while system.read_state()[0] != 5 and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert system.read_state()[0] == 5
+        assert '"reloads": 1' in served.inject("stats")
     finally:
         system.close()
     served.proc.terminate()

@@ -14,14 +14,12 @@ from fakes.ads.codec import (
     PayloadError,
     ReadRequest,
     ReadWriteRequest,
-    Stamp,
     StreamDeframer,
     WriteControlRequest,
     WriteRequest,
     decode_add_notification,
     decode_data_response,
     decode_device_info,
-    decode_notification,
     decode_packet,
     decode_request,
     decode_state,
@@ -29,7 +27,6 @@ from fakes.ads.codec import (
     encode_data_response,
     encode_device_info,
     encode_error,
-    encode_notification,
     encode_packet,
     encode_request,
     encode_state,
@@ -37,6 +34,7 @@ from fakes.ads.codec import (
     parse_net_id,
 )
 from fakes.ads.constants import STATE_FLAGS_REQUEST, STATE_FLAGS_RESPONSE, Command
+from fakes.ads.stream import Stamp, decode_notification, encode_notification
 
 HEADER = AmsHeader(
     parse_net_id("5.1.2.3.1.1"), 851, parse_net_id("10.0.0.7.1.1"), 32905,

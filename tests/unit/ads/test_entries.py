@@ -6,7 +6,7 @@ import struct
 
 import pytest
 
-from fakes.ads import entries
+from fakes.ads import entries, sums
 from fakes.ads.codec import AddNotificationRequest, PayloadError
 from fakes.ads.constants import ADSSYMBOLFLAG_ATTRIBUTES
 from tests.unit.ads.double import ARRAY, E_MODE, STATUS, SYMBOLS
@@ -70,19 +70,19 @@ def test_upload_info_sizes() -> None:
 
 def test_sum_requests_round_trip() -> None:
     reads = [(0x4040, 0, 4), (0xF020, 8, 2)]
-    assert entries.decode_sum_read(entries.encode_sum_read(reads), 2) == reads
+    assert sums.decode_sum_read(sums.encode_sum_read(reads), 2) == reads
     writes = [(0x4040, 0, b"\x01\x02"), (0xF030, 4, b"abcd")]
-    assert entries.decode_sum_write(entries.encode_sum_write(writes), 2) == writes
+    assert sums.decode_sum_write(sums.encode_sum_write(writes), 2) == writes
     rws = [(0xF003, 0, 4, b"GVL.a\0"), (0xF003, 0, 4, b"GVL.bb\0")]
-    assert entries.decode_sum_read_write(entries.encode_sum_read_write(rws), 2) == rws
+    assert sums.decode_sum_read_write(sums.encode_sum_read_write(rws), 2) == rws
     with pytest.raises(PayloadError):
-        entries.decode_sum_write(entries.encode_sum_write(writes)[:-1], 2)
+        sums.decode_sum_write(sums.encode_sum_write(writes)[:-1], 2)
     with pytest.raises(PayloadError):
-        entries.decode_sum_read(entries.encode_sum_read(reads), 3)
+        sums.decode_sum_read(sums.encode_sum_read(reads), 3)
 
 
 def test_sum_add_notifications_layout() -> None:
     raw = struct.pack("<IIIIII16s", 0x4040, 4, 8, 3, 10, 20, bytes(16)) * 2
-    notes = entries.decode_sum_add_notifications(raw, 2)
+    notes = sums.decode_sum_add_notifications(raw, 2)
     assert notes == [AddNotificationRequest(0x4040, 4, 8, 3, 10, 20)] * 2
-    assert entries.decode_sum_handles(struct.pack("<II", 5, 6), 2) == [5, 6]
+    assert sums.decode_sum_handles(struct.pack("<II", 5, 6), 2) == [5, 6]

@@ -8,7 +8,7 @@ from typing import Any, cast
 
 import pytest
 
-from fakes.ads import entries
+from fakes.ads import entries, sums
 from fakes.ads.codec import (
     AddNotificationRequest,
     AmsHeader,
@@ -19,13 +19,13 @@ from fakes.ads.codec import (
     WriteRequest,
     decode_add_notification,
     decode_data_response,
-    decode_notification,
     decode_packet,
     decode_result,
     parse_net_id,
 )
 from fakes.ads.constants import Command, TransMode
 from fakes.ads.plc_port import PlcPort
+from fakes.ads.stream import decode_notification
 from fakes.ads.transport import Connection
 from tests.unit.ads.double import SYMBOLS, DoubleImage
 
@@ -118,13 +118,13 @@ def test_sum_read_write_and_handles(port: PlcPort) -> None:
     conn = RecordingConn()
     names = [b"GVL_Test.nCounter\0", b"GVL_Test.missing\0"]
     items = [(0xF003, 0, 4, n) for n in names]
-    result, data = _rw(port, conn, 0xF082, 2, 64, entries.encode_sum_read_write(items))
+    result, data = _rw(port, conn, 0xF082, 2, 64, sums.encode_sum_read_write(items))
     assert result == 0
     (e1, l1), (e2, l2) = struct.unpack_from("<II", data), struct.unpack_from("<II", data, 8)
     assert (e1, l1, e2, l2) == (0, 4, 0x710, 0)
     assert len(data) == 16 + 4
     writes = [(0x4040, 0, b"\x05\0\0\0"), (0x4040, 1000, b"\0")]
-    result, codes = _rw(port, conn, 0xF081, 2, 8, entries.encode_sum_write(writes))
+    result, codes = _rw(port, conn, 0xF081, 2, 8, sums.encode_sum_write(writes))
     assert struct.unpack("<II", codes) == (0, 0x703)
     assert _rw(port, conn, 0xF080, 5, 100, b"short") == (0x706, b"")
 
