@@ -196,6 +196,17 @@ class ModuleGen:
             if p.kind is PouKind.PROGRAM:
                 em.emit(1, f"P_{p.name} = {p.pyname}()")
         em.emit(1, "return None")
+        # a cold start: fresh objects whose values the runtime copies into the live ones
+        em.emit(0, "def _fresh():")
+        for text, loc in self.make:
+            em.emit(1, text, loc)
+        em.emit(1, "return {")
+        for gi in pc.gvls.values():
+            em.emit(2, f"{gi.name!r}: {gi.pyname}_cls(),")
+        for p in pc.pous.values():
+            if p.kind is PouKind.PROGRAM:
+                em.emit(2, f"{p.name!r}: {p.pyname}(),")
+        em.emit(1, "}")
         return em
 
     def _ordered_fbs(self) -> list[PouInfo]:
@@ -329,6 +340,8 @@ class ModuleGen:
             code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
             em.emit(2, f"self.{d.var.name} = {code}", d.var.source)
         em.emit(2, "return None")
+        em.emit(1, "def _set(self, o):")
+        self._set_lines(2, items)
         em.emit(0, f"{gi.pyname} = None")
         em.emit(0, "")
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import sys
 import traceback
 from pathlib import Path
 from typing import Any
@@ -36,6 +35,8 @@ class Runtime:
         self._tick_ns = 1_000_000
         self._task_info: list[Any] = []
         self._lib_state: dict[str, dict[str, Any]] = {}
+        self._ns: dict[str, Any] = {}
+        self._task_configs: list[TaskConfig] = []
         self._acc: Accessors
 
     # -- running -------------------------------------------------------------------------------
@@ -70,6 +71,23 @@ class Runtime:
             raise self._locate(exc, str(exc)) from exc
         except (ArithmeticError, IndexError, AttributeError, TypeError, ValueError) as exc:
             raise self._locate(exc, f"{type(exc).__name__}: {exc}") from exc
+
+    def reset(self) -> None:
+        """Cold start: every variable back to its initial value, cycle count and time to zero.
+        The instance objects stay the same (accessors and the image keep working)."""
+        fresh = self._ns["_fresh"]()
+        for name, obj in fresh.items():
+            self.instances[name]._set(obj)
+        self.cycle_count = 0
+        self.time_ns = 0
+        self.task_start_ns = 0
+        self.current_task_index = 0
+        _fill_task_info(self, self._task_configs, self.model.name)
+
+    def locate(self, exc: BaseException, message: str | None = None) -> PlcRuntimeError:
+        """A PlcRuntimeError for an exception raised by generated code, carrying the ST
+        file:line of the innermost generated frame."""
+        return self._locate(exc, message if message is not None else f"{type(exc).__name__}: {exc}")
 
     def _locate(self, exc: BaseException, message: str) -> PlcRuntimeError:
         loc = None
@@ -220,6 +238,15 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
         (i, t.cycle_time_us * 1000, t, [rt.instances[_prog_name(pc, p)]._body for p in t.programs])
         for i, t in ordered
     ]
+    rt._ns = ns
+    rt._task_configs = tasks
+    _fill_task_info(rt, tasks, src.name)
+    rt._acc = Accessors(model, rt.instances)
+    rt.image = _make_image(model, rt.instances)
+    return rt
+
+
+def _fill_task_info(rt: Runtime, tasks: list[TaskConfig], project: str) -> None:
     sysinfo = rt.instances["TwinCAT_SystemInfoVarList"]
     rt._task_info = sysinfo._TaskInfo
     for i, t in enumerate(tasks, start=1):
@@ -231,10 +258,7 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     sysinfo._AppInfo.TaskCnt = len(tasks)
     sysinfo._AppInfo.AdsPort = 851
     sysinfo._AppInfo.AppName = "Port_851"
-    sysinfo._AppInfo.ProjectName = src.name[:63]
-    rt._acc = Accessors(model, rt.instances)
-    rt.image = _make_image(model, rt.instances)
-    return rt
+    sysinfo._AppInfo.ProjectName = project[:63]
 
 
 def _prog_name(pc: ProjectCompiler, name: str) -> str:
@@ -242,12 +266,14 @@ def _prog_name(pc: ProjectCompiler, name: str) -> str:
 
 
 def _make_image(model: ProgramModel, instances: dict[str, Any]) -> Any:
-    try:
-        from fakes.softplc.image import MemoryImage
-    except ImportError:
-        return None
+    from fakes.softplc.image import MemoryImage
+    from fakes.softplc.layout import LayoutError
+
     try:
         return MemoryImage(model, instances)
-    except Exception as exc:  # the image must not keep the program from running
-        print(f"softplc: memory image unavailable: {exc}", file=sys.stderr)
-        return None
+    except LayoutError as exc:  # the message says what to change in the declarations
+        raise PlcLoadError(
+            None,
+            f"memory image: {exc}",
+            "TwinCAT would lay this out differently or reject it; see the message",
+        ) from exc

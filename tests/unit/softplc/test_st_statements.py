@@ -199,3 +199,52 @@ b := FALSE AND F_Bump(n := nB);""",
         f,
     )
     assert (rt.read("MAIN.nA"), rt.read("MAIN.nB")) == (0, 1)
+
+
+def test_for_counter_changed_by_an_own_method_is_honoured(tmp_path: Path) -> None:
+    """A method called in the body may move the counter: the loop must see it (TwinCAT reads
+    the counter variable each iteration)."""
+    from tests.unit.softplc.stproj import Pou
+
+    fb = Pou(
+        """FUNCTION_BLOCK FB_Skip
+VAR_OUTPUT
+    nVisited : INT;
+    nLast : INT;
+END_VAR
+VAR
+    i : INT;
+END_VAR""",
+        """FOR i := 1 TO 10 DO
+    nVisited := nVisited + 1;
+    M_Skip();
+END_FOR
+nLast := i;""",
+        methods=[("METHOD M_Skip : BOOL", "i := i + 2;")],
+    )
+    rt = run_main(tmp_path, "VAR\n fb : FB_Skip;\nEND_VAR", "fb();", fb)
+    assert rt.read("MAIN.fb.nVisited") == 4  # i = 1, 4, 7, 10
+    assert rt.read("MAIN.fb.nLast") == 13
+
+
+def test_for_counter_of_a_function_and_exit_value(tmp_path: Path) -> None:
+    from tests.unit.softplc.stproj import Pou
+
+    f = Pou(
+        """FUNCTION F_FirstAbove : INT
+VAR_INPUT
+    nLimit : INT;
+END_VAR
+VAR
+    k : INT;
+END_VAR""",
+        """FOR k := 0 TO 100 BY 7 DO
+    IF k > nLimit THEN
+        EXIT;
+    END_IF
+END_FOR
+F_FirstAbove := k;""",
+    )
+    rt = run_main(tmp_path, "VAR\n a, b : INT;\nEND_VAR",
+                  "a := F_FirstAbove(20);\nb := F_FirstAbove(1000);", f)  # fmt: skip
+    assert (rt.read("MAIN.a"), rt.read("MAIN.b")) == (21, 105)
