@@ -74,7 +74,7 @@ def test_write_checks_types_and_ranges(rt) -> None:  # type: ignore[no-untyped-d
         rt.write("MAIN.bFlag", 1)
     with pytest.raises(ValueError, match="exceed STRING"):
         rt.write("MAIN.sName", "much too long")
-    with pytest.raises(KeyError, match="index 3 outside -2..2"):
+    with pytest.raises(KeyError, match=r"index 3 outside -2\.\.2"):
         rt.read("MAIN.aBuf[3]")
     with pytest.raises(KeyError, match="no member nNope"):
         rt.read("MAIN.nNope")
