@@ -54,9 +54,10 @@ class Case:
 
     @property
     def run_id(self) -> str:
+        seed = "" if self.seed == 1 else f"_seed{self.seed}"
         return (
             f"{self.config}_{self.plant}_k{self.stiffness_n_per_m:.0f}"
-            f"_off{self.surface_offset_mm:+.0f}mm"
+            f"_off{self.surface_offset_mm:+.0f}mm{seed}"
         )
 
 
@@ -70,15 +71,18 @@ def guarded_cases(
     plants: Iterable[str] = PLANTS,
     stiffnesses: Iterable[float] = GUARDED_STIFFNESSES_N_PER_M,
     offsets_mm: Iterable[float] = GUARDED_OFFSETS_MM,
+    seeds: Iterable[int] = (1,),
 ) -> list[Case]:
-    """GUARDED over plant x stiffness x surface offset, with the plant's own preset."""
-    offs = tuple(offsets_mm)
+    """GUARDED over plant x stiffness x surface offset (x sensor noise seed), own preset each."""
+    offs, ks, sds = tuple(offsets_mm), tuple(stiffnesses), tuple(seeds)
     cases = []
     for plant in plants:
         duration_s = 3.0 if plant == "fast-cell" else 4.0
-        for k in stiffnesses:
+        for k in ks:
             for off in offs:
-                cases.append(Case("GUARDED", f"guarded-{plant}", plant, k, off, duration_s))
+                for seed in sds:
+                    preset = f"guarded-{plant}"
+                    cases.append(Case("GUARDED", preset, plant, k, off, duration_s, seed))
     return cases
 
 
@@ -210,6 +214,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--json", action="store_true", help="print the JSON array of runs")
     ap.add_argument("--only", choices=("paper", "guarded"), help="run one group only")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ap.add_argument(
+        "--seeds", type=int, default=1, help="GUARDED: repeat the grid with N noise seeds"
+    )
     ap.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     ap.add_argument("--check", action="store_true", help="exit 1 if a target of issue 3 is missed")
     args = ap.parse_args(argv)
@@ -217,7 +224,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.only in (None, "paper"):
         cases += paper_cases()
     if args.only in (None, "guarded"):
-        cases += guarded_cases()
+        cases += guarded_cases(seeds=range(1, args.seeds + 1))
     results = run_cases(cases, args.jobs)
     out: Path = args.out
     rows = []
