@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import datetime
 import itertools
 import queue
 import struct
@@ -21,6 +22,7 @@ ADS_SYMBOL_NOT_FOUND = 0x710
 AMS_PORT_NOT_FOUND = 0x6
 NOTIFY_WAIT_S = 5.0
 DROP_TIMEOUT_MS = 500
+STAMPS: list[datetime.datetime] = []  # every notification's time stamp, as pyads decoded it
 
 
 def test_device_info_and_state(plc: pyads.Connection) -> None:
@@ -149,7 +151,8 @@ def _subscribe(
     samples: queue.Queue[tuple[int, int]] = queue.Queue()
 
     @plc.notification(pyads.PLCTYPE_UDINT)  # type: ignore[misc]
-    def on_sample(handle: int, _name: str, timestamp: object, value: int) -> None:
+    def on_sample(handle: int, _name: str, timestamp: datetime.datetime, value: int) -> None:
+        STAMPS.append(timestamp)
         samples.put((handle, value))
 
     attr = pyads.NotificationAttrib(ctypes.sizeof(pyads.PLCTYPE_UDINT), mode, delay_ms, cycle_ms)
@@ -180,6 +183,12 @@ def test_cyclic_notification_every_cycle(served: CellService, plc: pyads.Connect
         served.advance(5)
         values += _collect(samples, 100 - len(values))
         assert values[:100] == list(range(1, 101))
+        # FILETIME stamps: wall-clock time (pyads decodes them), one cycle (1 ms) apart.
+        stamps = STAMPS[-100:]
+        now = datetime.datetime.now(datetime.UTC)
+        assert abs((stamps[0] - now).total_seconds()) < 60
+        steps = {(b - a).total_seconds() for a, b in itertools.pairwise(stamps)}
+        assert steps == {0.001}
     finally:
         plc.del_device_notification(*handles)
 
