@@ -30,10 +30,11 @@ def _start(
     friction_mu: float | None = None,
     traverse_m: float = 0.0,
     overrides: dict[str, Any] | None = None,
+    preset: str = "guarded-fast-cell",
 ) -> CellDriver:
     """Fast cell on a rigid surface, GUARDED preset, armed and ready, recording."""
     drv = CellDriver(new_cell("fast-cell", 0.0, 19163.0, friction_mu=friction_mu))
-    params = {**load_preset("guarded-fast-cell"), "fTraverseLength": traverse_m}
+    params = {**load_preset(preset), "fTraverseLength": traverse_m}
     params.update(overrides or {})
     drv.commit_params(params)
     assert drv.state() == "IDLE"
@@ -91,7 +92,7 @@ def _expect_reset_needed(drv: CellDriver) -> None:
 
 # ---- the pass ------------------------------------------------------------------------------
 def _full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> None:
-    drv = _start(friction_mu=0.3, traverse_m=0.05)
+    drv = _start(friction_mu=0.3, traverse_m=0.05, preset="guarded-fast-cell-pass")
     x0 = drv.cell.plant.position_m[0]
     drv.request("START_PASS")
     drv.wait_for(lambda: drv.state() == "IDLE", 8.0, "the pass to end in IDLE")

@@ -11,6 +11,13 @@ from typing import Any
 
 import pytest
 
+from scripts.cell_driver import (
+    PRESETS_DIR,
+    CellDriver,
+    load_preset,
+    new_cell,
+    run_isolated,
+)
 from scripts.reproduce_paper import Case, check_targets, guarded_cases, paper_cases, run_cases
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
@@ -114,3 +121,24 @@ def test_target_check_reports_a_miss() -> None:
         )
         == 1
     )
+
+
+def _every_preset_is_accepted_as_a_whole_block() -> None:
+    names = sorted(p.stem for p in PRESETS_DIR.glob("*.yaml"))
+    assert {"e1a", "e1b", "e2a", "e2b", "e3a", "e3b", "guarded-fast-cell"} <= set(names)
+    drv = CellDriver(new_cell("paper-cell"))
+    fields = {m.name for m in drv.cell.runtime.model.data_types["ST_Params"].members}
+    for name in names:
+        params = load_preset(name)
+        assert set(params) <= fields, f"{name}: not ST_Params fields: {set(params) - fields}"
+        drv.commit_params(params)  # raises with the PLC's reject reason
+        for key, value in params.items():
+            active = drv.read(f"GVL_Ads.stParamsActive.{key}")
+            if isinstance(value, str):
+                assert drv.enum_name("E_Strategy", int(active)) == value
+            else:
+                assert active == pytest.approx(value), f"{name}.{key}"
+
+
+def test_every_preset_is_accepted_as_a_whole_block() -> None:
+    run_isolated(_every_preset_is_accepted_as_a_whole_block)
