@@ -32,6 +32,7 @@ from fakes.ads.constants import AMS_TCP_CMD_AMS
 log = structlog.get_logger(__name__)
 
 DEFAULT_QUEUE_BYTES = 8 * 1024 * 1024  # per client; a 1 kHz notification stream needs ~100 kB/s
+MAX_CONNECTIONS = 128  # two threads each; further clients are closed at once (and counted)
 RECV_CHUNK_BYTES = 256 * 1024
 
 PacketHandler = Callable[["Connection", AmsPacket], bytes | None]
@@ -45,6 +46,7 @@ class TransportStats:
     dropped_slow: int = 0  # clients disconnected because their send queue overflowed
     dropped_malformed: int = 0  # clients disconnected because their byte stream was unparsable
     dropped_injected: int = 0  # clients disconnected by fault injection
+    refused_full: int = 0  # connections closed at accept because MAX_CONNECTIONS were open
 
 
 class Connection:
@@ -240,6 +242,10 @@ class TcpServer:
                 continue
             except OSError:
                 return
+            if len(self.connections()) >= MAX_CONNECTIONS:
+                self.stats.refused_full += 1
+                sock.close()
+                continue
             sock.settimeout(None)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             conn = Connection(

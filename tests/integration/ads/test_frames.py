@@ -211,3 +211,18 @@ def test_plant_faults_reach_the_cell_methods() -> None:
     assert target.calls == [
         ("freeze_sensor", None), ("drive_fault", 2), ("shift_surface", 1.5), ("estop", None),
     ]  # fmt: skip
+
+
+def test_connection_count_is_bounded(served: CellService, monkeypatch: pytest.MonkeyPatch) -> None:
+    from fakes.ads import transport
+
+    monkeypatch.setattr(transport, "MAX_CONNECTIONS", 3)
+    clients = [RawClient(served.address, served.server.net_id_text) for _ in range(3)]
+    for client in clients:
+        assert client.request(851, Command.READ_STATE, None).header.error_code == 0
+    extra = socket.create_connection(served.address, timeout=5)
+    assert extra.recv(10) == b""  # closed at once
+    extra.close()
+    assert served.server.transport_stats.refused_full == 1
+    for client in clients:
+        client.close()
