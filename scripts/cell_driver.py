@@ -44,27 +44,32 @@ class CellDriveError(RuntimeError):
 
 
 # ---- a fresh PLC per run ---------------------------------------------------------------------
-# Loading the project (parsing every ST object) costs far more than running it, and every run
-# needs the PLC in its cold-start state. So a process loads it once and keeps that copy unrun;
-# runs happen in forked children, each of which inherits the unrun copy and uses it once.
+# Every run needs the PLC in its cold-start state. A process loads the project once; a used
+# runtime is put back to cold start with Runtime.reset() (or loaded anew where the runtime has
+# no reset). Parallel runs happen in forked children, which inherit the loaded copy.
 _fresh_runtime: Any = None
 _fresh_used = False
 
 
 def take_fresh_runtime() -> Any:
-    """A runtime in its cold-start state: the process's unrun copy once, then newly loaded ones."""
+    """A runtime in its cold-start state (the process's one copy, reset if it was used)."""
     global _fresh_runtime, _fresh_used
-    if _fresh_runtime is None or _fresh_used:
+    if _fresh_runtime is None:
         _fresh_runtime = softplc.load_project(PLC_PROJECT)
-        _fresh_used = False
+    elif _fresh_used:
+        reset = getattr(_fresh_runtime, "reset", None)
+        if callable(reset):
+            reset()
+        else:
+            _fresh_runtime = softplc.load_project(PLC_PROJECT)
     _fresh_used = True
     return _fresh_runtime
 
 
 def preload_runtime() -> None:
-    """Load the unrun copy in this process now, so that forked children inherit it."""
+    """Load the project in this process now, so that forked children inherit it loaded."""
     global _fresh_runtime, _fresh_used
-    if _fresh_runtime is None or _fresh_used:
+    if _fresh_runtime is None:
         _fresh_runtime = softplc.load_project(PLC_PROJECT)
         _fresh_used = False
 
