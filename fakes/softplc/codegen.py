@@ -244,7 +244,9 @@ class ModuleGen:
                 continue
             n = d.var.name
             t = unalias(d.var.type)
-            if isinstance(t, ArrayType):
+            if d.var.section is VarSection.IN_OUT:
+                em.emit(depth, f"self.{n} = o.{n}")  # the binding, not the bound value
+            elif isinstance(t, ArrayType):
                 em.emit(depth, f"_deep_set(self.{n}, o.{n})")
             elif isinstance(t, StructType) or is_fb(t):
                 em.emit(depth, f"self.{n}._set(o.{n})")
@@ -284,7 +286,10 @@ class ModuleGen:
             if d.var.section in (VarSection.TEMP, VarSection.STAT):
                 continue
             g.cur_line = d.var.source.line if d.var.source else 0
-            code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
+            if d.var.section is VarSection.IN_OUT:
+                code = "None"  # bound by every call, unset (0) before the first one
+            else:
+                code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
             em.emit(2, f"self.{d.var.name} = {code}", d.var.source)
         em.emit(2, "return None")
         em.emit(1, "def _set(self, o):")
