@@ -44,32 +44,27 @@ class CellDriveError(RuntimeError):
 
 
 # ---- a fresh PLC per run ---------------------------------------------------------------------
-# Every run needs the PLC in its cold-start state. A process loads the project once; a used
-# runtime is put back to cold start with Runtime.reset() (or loaded anew where the runtime has
-# no reset). Parallel runs happen in forked children, which inherit the loaded copy.
+# Every run needs the PLC in its cold-start state. A process keeps one unrun copy of the loaded
+# project; once that is used, the next run loads the project again (the soft PLC caches parsed
+# objects, so that takes about a second). Parallel runs happen in forked children, each of which
+# inherits the unrun copy and uses it once.
 _fresh_runtime: Any = None
 _fresh_used = False
 
 
 def take_fresh_runtime() -> Any:
-    """A runtime in its cold-start state (the process's one copy, reset if it was used)."""
+    """A runtime in its cold-start state: the unrun copy once, then newly loaded ones."""
     global _fresh_runtime, _fresh_used
-    if _fresh_runtime is None:
+    if _fresh_runtime is None or _fresh_used:
         _fresh_runtime = softplc.load_project(PLC_PROJECT)
-    elif _fresh_used:
-        reset = getattr(_fresh_runtime, "reset", None)
-        if callable(reset):
-            reset()
-        else:
-            _fresh_runtime = softplc.load_project(PLC_PROJECT)
     _fresh_used = True
     return _fresh_runtime
 
 
 def preload_runtime() -> None:
-    """Load the project in this process now, so that forked children inherit it loaded."""
+    """Load the unrun copy in this process now, so that forked children inherit it."""
     global _fresh_runtime, _fresh_used
-    if _fresh_runtime is None:
+    if _fresh_runtime is None or _fresh_used:
         _fresh_runtime = softplc.load_project(PLC_PROJECT)
         _fresh_used = False
 
