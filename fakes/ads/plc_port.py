@@ -124,6 +124,7 @@ class PlcPort:
         self._handles: dict[int, _Handle] = {}
         self._next_handle = itertools.count(0x0300_0001)
         self._tables: _Tables | None = None
+        self._loads = 0
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
@@ -131,6 +132,12 @@ class PlcPort:
         self.notifications.set_image(image)
         self.reset_clients()
         self._tables = None
+        self._loads += 1
+
+    @property
+    def symbol_version(self) -> int:
+        """The u8 clients compare (0xF008); it changes on every load, even of the same program."""
+        return (self.image.symbol_version + self._loads) & 0xFF
 
     def reset_clients(self) -> None:
         self._handles.clear()
@@ -218,7 +225,7 @@ class PlcPort:
         if ig == ADSIGRP_SYM_VALBYHND:
             return self._read_symbol(self._symbol_by_handle(io), length)
         if ig == ADSIGRP_SYM_VERSION:
-            return self._fit(bytes((self.image.symbol_version & 0xFF,)), length)
+            return self._fit(bytes((self.symbol_version,)), length)
         if ig == ADSIGRP_SYM_UPLOAD:
             return self._fit(self.tables().symbols, length)
         if ig == ADSIGRP_SYM_DT_UPLOAD:

@@ -110,6 +110,7 @@ def test_restart_reloads_the_program(tmp_path: Path) -> None:
         try:
             service.advance(10)
             assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 10
+            version = plc.read(0xF008, 0, pyads.PLCTYPE_BYTE)
             system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
             system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
             deadline = time.monotonic() + RELOAD_WAIT_S
@@ -117,6 +118,7 @@ def test_restart_reloads_the_program(tmp_path: Path) -> None:
                 time.sleep(0.01)
             assert system.read_state()[0] == AdsState.RUN
             assert len(loads) == 1 and service.target is loads[0]
+            assert plc.read(0xF008, 0, pyads.PLCTYPE_BYTE) == (version + 1) & 0xFF
             # The new program starts from its initial values.
             assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 0
             service.advance(3)
