@@ -4,8 +4,9 @@ The clock calls ``sample`` after every PLC cycle while it holds the runtime lock
 is a consistent cycle-boundary snapshot. A subscription is due every ``cycle time`` of PLC time
 (every cycle when 0). Server-cycle subscriptions send every due sample, on-change ones only when
 the bytes differ from the last sent sample (the first sample is always sent, as TwinCAT does).
-Samples wait in a per-client batch until the oldest one reaches its max delay, so one frame
-carries several stamps; a max delay of 0 sends at the end of the same cycle.
+Samples wait in a per-client batch until holding them one more cycle would exceed the max delay
+of one of them, so one frame carries several stamps; a max delay below one cycle (0 included)
+sends at the end of the same cycle.
 
 Frames go FROM the server's NetId and the PLC port the subscription was made to, TO the client's
 NetId and port that made it, with exactly the registered length: AdsLib drops anything else.
@@ -95,6 +96,7 @@ class NotificationManager:
         self._subs: dict[int, Subscription] = {}
         self._handles = itertools.count(1)
         self._batches: dict[tuple[int, bytes, int], _Batch] = {}
+        self._last_time_ns: int | None = None
         self.stats = NotificationStats()
 
     def set_image(self, image: PlcImage) -> None:
@@ -155,6 +157,10 @@ class NotificationManager:
 
     def sample(self, plc_time_ns: int, filetime: int) -> None:
         """Take the due samples of this cycle and send batches whose max delay ran out."""
+        # Frames leave at cycle boundaries only: a batch goes now if holding it to the next
+        # boundary would exceed its max delay (so a delay below one cycle sends at once).
+        period_ns = 0 if self._last_time_ns is None else plc_time_ns - self._last_time_ns
+        self._last_time_ns = plc_time_ns
         stamp_samples: dict[tuple[int, bytes, int], list[tuple[int, bytes]]] = {}
         for sub in list(self._subs.values()):
             if sub.conn.closed:
@@ -205,7 +211,8 @@ class NotificationManager:
             if found is None:
                 continue
             batch = found
-            if batch.deadline_ns <= plc_time_ns or batch.size_bytes >= MAX_BATCH_BYTES:
+            late = batch.deadline_ns < plc_time_ns + max(period_ns, 1)
+            if late or batch.size_bytes >= MAX_BATCH_BYTES:
                 self._flush(key, batch)
 
     def flush_all(self) -> None:

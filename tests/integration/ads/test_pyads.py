@@ -261,3 +261,21 @@ def test_raw_struct_bytes_match_layout(plc: pyads.Connection) -> None:
     plc.write_by_name("GVL_Test.stStatus.nState", -2, pyads.PLCTYPE_INT)
     raw = plc.read(0x4040, 13, pyads.PLCTYPE_BYTE * 11)
     assert struct.unpack_from("<h", bytes(raw))[0] == -2
+
+
+def test_ads_symbol_object(served: CellService, plc: pyads.Connection) -> None:
+    symbol = plc.get_symbol("GVL_Test.fValue")
+    assert (symbol.index_group, symbol.index_offset, symbol.symbol_type) == (0x4040, 4, "LREAL")
+    symbol.write(0.75)
+    assert symbol.read() == 0.75
+    counter = plc.get_symbol("GVL_Test.nCounter")
+    assert counter.comment == "cycle counter"
+    counter.auto_update = True  # a notification keeps counter.value current
+    try:
+        served.advance(3)
+        deadline = time.monotonic() + NOTIFY_WAIT_S
+        while counter.value != 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert counter.value == 3
+    finally:
+        counter.auto_update = False
