@@ -58,18 +58,23 @@ def main() -> None:
         for u in src.units
     )
     rt.run(1000)  # warm up: every state of the program has been visited
-    rates = []
+    rates = []  # by wall clock
+    cpu_rates = []  # by this process's CPU time: what one core does, whatever else runs
     for _ in range(args.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         rt.run(args.cycles)
         rates.append(args.cycles / (time.perf_counter() - t0))
+        cpu_rates.append(args.cycles / (time.process_time() - c0))
     print(f"project            {args.project.name}")
     print(f"ST statements      {n_stmts}")
     print(f"generated Python   {len(rt.source.splitlines())} lines")
     print(f"load + compile     {load_s:.2f} s (parse cache warm after the first run)")
-    print(f"cycles per second  median {statistics.median(rates):,.0f}  best {max(rates):,.0f}")
-    print(f"real-time factor   {statistics.median(rates) * rt.tick_ns / 1e9:,.0f}x at the "
-          f"{rt.tick_ns / 1e6:g} ms task")  # fmt: skip
+    med_cpu = statistics.median(cpu_rates)
+    print(f"cycles per second  {med_cpu:,.0f} per CPU second (median of {args.repeat}), "
+          f"best {max(cpu_rates):,.0f}")  # fmt: skip
+    print(f"  by wall clock    median {statistics.median(rates):,.0f}, best {max(rates):,.0f}")
+    print(f"real-time factor   {med_cpu * rt.tick_ns / 1e9:,.0f}x at the "
+          f"{rt.tick_ns / 1e6:g} ms task (target: 50,000 cycles/s = 50x)")  # fmt: skip
     if args.profile:
         prof = cProfile.Profile()
         prof.enable()

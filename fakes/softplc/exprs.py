@@ -43,6 +43,7 @@ from fakes.softplc.typesys import (
     result_int_type,
     unalias,
     value_range,
+    wrap_code,
     wrap_value,
 )
 
@@ -191,7 +192,9 @@ class ExprGen:
                 raise self.err(node, f"unary minus on {a.type.name}", "")
             if a.const is not NOCONST:
                 return Ex(repr(-a.const), a.type, lit=a.lit, const=-a.const)
-            return Ex(f"(-{a.code})", a.type, exact=False)
+            if is_int(a.type):
+                return self._reg_wrap(f"(-{a.code})", a.type)
+            return Ex(f"(-{a.code})", a.type, exact=is_float(a.type) and a.exact)
         if op == "+":
             return a
         if op == "NOT":
@@ -338,7 +341,10 @@ class ExprGen:
             return Ex(f"({a.code} {'is' if op == '=' else 'is not'} {b.code})", BOOL)
         if not ok:
             raise self.err(node, f"comparison of {a.type.name} with {b.type.name}", "")
-        return Ex(f"({a.code} {pyop} {b.code})", BOOL)
+        ta, tb = unalias(a.type), unalias(b.type)
+        ca = _f32_literal(a, tb) if b.type is REAL else a.code
+        cb = _f32_literal(b, ta) if a.type is REAL else b.code
+        return Ex(f"({ca} {pyop} {cb})", BOOL)
 
     def arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         ta, tb = unalias(a.type), unalias(b.type)
@@ -366,26 +372,40 @@ class ExprGen:
                     t = ta if is_float(ta) else LREAL
             if op == "MOD":
                 raise self.err(node, "MOD on REAL/LREAL", "use FMOD-like math or integers")
+            ca, cb = _f32_literal(a, t), _f32_literal(b, t)
             if op == "/":
                 if b.const is not NOCONST and b.const != 0:
-                    return Ex(f"({a.code} / {b.code})", t, exact=False)
-                return Ex(f"_fdiv({a.code}, {b.code})", t, exact=False)
-            return Ex(f"({a.code} {op} {b.code})", t, exact=False)
+                    code = f"({ca} / {cb})"
+                else:
+                    code = f"_fdiv({ca}, {cb})"
+            else:
+                code = f"({ca} {op} {cb})"
+            if t is REAL:  # single precision: every operation rounds, as the FPU's SSE path does
+                return Ex(f"_f32{code}" if code.startswith("(") else f"_f32({code})", t)
+            return Ex(code, t, exact=False)
         t = result_int_type(a, b)
         if op == "/":
             if b.const is not NOCONST and b.const > 0 and _nonneg(a):
                 return Ex(f"({a.code} // {b.code})", t, exact=a.exact)
-            return Ex(f"_idiv({a.code}, {b.code})", t, exact=False)
+            return self._reg_wrap(f"_idiv({a.code}, {b.code})", t)
         if op == "MOD":
             if b.const is not NOCONST and b.const > 0 and _nonneg(a):
                 return Ex(f"({a.code} % {b.code})", t, exact=a.exact)
             return Ex(f"_imod({a.code}, {b.code})", t, exact=False)
-        return Ex(f"({a.code} {op} {b.code})", t, exact=False)
+        return self._reg_wrap(f"({a.code} {op} {b.code})", t)
+
+    def _reg_wrap(self, code: str, t: Any) -> Ex:
+        """32- and 64-bit integer operations wrap at their width in the CPU register, so an
+        intermediate result (compared, passed on) is wrapped too; narrower types are computed
+        in 32 bits, which cannot overflow for one operation and so is exact."""
+        if int_bits(t).size >= 4:
+            return Ex(wrap_code(code, t), t)
+        return Ex(code, t, exact=False)
 
     def time_arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         ta, tb = unalias(a.type), unalias(b.type)
         if op in ("+", "-") and is_time(ta) and ta is tb:
-            return Ex(f"({a.code} {op} {b.code})", ta, exact=False)
+            return self._reg_wrap(f"({a.code} {op} {b.code})", ta)
         if op in ("*", "/") and is_time(ta) and is_num(tb):
             if is_float(tb):
                 code = f"_round_half_away({a.code} {op} {b.code})"
@@ -671,6 +691,13 @@ def _is_stable_aggregate(t: Any) -> bool:
     if isinstance(t, (StructType, ArrayType)):
         return True
     return isinstance(t, PouType) and t.kind in (PouKind.FUNCTION_BLOCK, PouKind.PROGRAM)
+
+
+def _f32_literal(e: Ex, t: Any) -> str:
+    """An untyped literal in a REAL operation is a REAL constant."""
+    if t is REAL and e.lit and isinstance(e.const, (int, float)):
+        return repr(round_f32(float(e.const)))
+    return e.code
 
 
 def _nonneg(a: Ex) -> bool:

@@ -382,3 +382,40 @@ END_STRUCT
 END_TYPE"""),
     )
     assert [rt.read(f"MAIN.n{i}") for i in range(1, 5)] == [16, 10, 4, 9]
+
+
+def test_32_bit_intermediates_wrap_like_the_cpu_register(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        """VAR
+    nNow : UDINT := 5;
+    nLast : UDINT := 16#FFFFFFFE;
+    bGapOk : BOOL;
+    nBig : DINT := 2147483647;
+    bNeg : BOOL;
+    nSmall : INT := 32767;
+    bWide : BOOL;
+END_VAR""",
+        """bGapOk := nNow - nLast = 7;      // the sample counter wrapped at 2^32
+bNeg := nBig + 1 < 0;            // DINT overflow inside the comparison
+bWide := nSmall + 1 > 32767;     // INT arithmetic is done in 32 bits""",
+    )
+    assert rt.read("MAIN.bGapOk") is True
+    assert rt.read("MAIN.bNeg") is True
+    assert rt.read("MAIN.bWide") is True
+
+
+def test_real_operations_round_each_step_and_literals_are_real(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        """VAR
+    fA : REAL := 16777216.0;
+    fB : REAL;
+    fTenth : REAL := 0.1;
+    bEq : BOOL;
+END_VAR""",
+        """fB := (fA + 1.0) - fA;           // 2^24 + 1 rounds to 2^24 in single precision
+bEq := fTenth = 0.1;""",
+    )
+    assert rt.read("MAIN.fB") == 0.0
+    assert rt.read("MAIN.bEq") is True
