@@ -14,13 +14,16 @@ ST_VEC = Dut("TYPE ST_Vec :\nSTRUCT\n    x : LREAL;\n    y : LREAL;\nEND_STRUCT\
 
 
 def test_structs_pass_by_value_into_and_out_of_functions(tmp_path: Path) -> None:
-    f_scale = Pou("""FUNCTION F_Scale : ST_Vec
+    f_scale = Pou(
+        """FUNCTION F_Scale : ST_Vec
 VAR_INPUT
     v : ST_Vec;
     k : LREAL;
-END_VAR""", """v.x := v.x * k;   // a copy: the caller's struct is not changed
+END_VAR""",
+        """v.x := v.x * k;   // a copy: the caller's struct is not changed
 v.y := v.y * k;
-F_Scale := v;""")
+F_Scale := v;""",
+    )
     rt = run_main(tmp_path, "VAR\n a : ST_Vec := (x := 1.0, y := 2.0);\n b : ST_Vec;\nEND_VAR",
                   "b := F_Scale(a, 3.0);", ST_VEC, f_scale)  # fmt: skip
     assert rt.read("MAIN.a") == {"x": 1.0, "y": 2.0}
@@ -28,7 +31,13 @@ F_Scale := v;""")
 
 
 def test_method_outputs_and_named_method_arguments(tmp_path: Path) -> None:
-    fb = Pou("FUNCTION_BLOCK FB_Div\nVAR\n    nCalls : INT;\nEND_VAR", "", methods=[("""METHOD DivMod : BOOL
+    decl = "FUNCTION_BLOCK FB_Div\nVAR\n    nCalls : INT;\nEND_VAR"
+    fb = Pou(
+        decl,
+        "",
+        methods=[
+            (
+                """METHOD DivMod : BOOL
 VAR_INPUT
     a : DINT;
     b : DINT;
@@ -36,14 +45,18 @@ END_VAR
 VAR_OUTPUT
     q : DINT;
     r : DINT;
-END_VAR""", """nCalls := nCalls + 1;
+END_VAR""",
+                """nCalls := nCalls + 1;
 IF b = 0 THEN
     DivMod := FALSE;
     RETURN;
 END_IF
 q := a / b;
 r := a MOD b;
-DivMod := TRUE;""")])
+DivMod := TRUE;""",
+            )
+        ],
+    )
     rt = run_main(tmp_path, "VAR\n fb : FB_Div;\n bOk, bZero : BOOL;\n q, r : DINT;\nEND_VAR",
                   "bOk := fb.DivMod(a := -17, b := 5, q => q, r => r);\n"
                   "bZero := fb.DivMod(a := 1, b := 0);", fb)  # fmt: skip
@@ -59,20 +72,26 @@ def test_interface_properties_and_arrays_of_fbs(tmp_path: Path) -> None:
              methods=[("METHOD Apply : LREAL\nVAR_INPUT\n    f : LREAL;\nEND_VAR",
                        "Apply := f * fK;")],
              props=[("PROPERTY K : LREAL", "K := fK;", "fK := K;")])  # fmt: skip
-    rt = run_main(tmp_path, """VAR
+    rt = run_main(
+        tmp_path,
+        """VAR
     aFb : ARRAY[1..3] OF FB_Gain;
     itf : I_Gain;
     i : INT;
     f : LREAL := 1.0;
     fK2 : LREAL;
     aNames : ARRAY[0..1] OF STRING(4) := ['ab', 'cdefgh'];
-END_VAR""", """FOR i := 1 TO 3 DO
+END_VAR""",
+        """FOR i := 1 TO 3 DO
     aFb[i].K := INT_TO_LREAL(i);
     aFb[i]();
     itf := aFb[i];
     f := itf.Apply(f);
 END_FOR
-fK2 := aFb[2].K;""", fb, itf)
+fK2 := aFb[2].K;""",
+        fb,
+        itf,
+    )
     assert rt.read("MAIN.f") == 6.0
     assert rt.read("MAIN.fK2") == 2.0
     assert [rt.read(f"MAIN.aFb[{i}].nCalls") for i in (1, 2, 3)] == [1, 1, 1]
