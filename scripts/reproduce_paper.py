@@ -125,7 +125,11 @@ def run_case(case: Case) -> RunResult:
     drv.run_for(case.duration_s)
     rec = drv.recording(from_state="APPROACH")
     f_d = float(params.get("fForceDesired", drv.read("GVL_Ads.stParamsActive.fForceDesired")))
-    trace = RunTrace(case.run_id, rec.t_s, rec.z_m, rec.vz_m_per_s, rec.fn_n)
+    label = (
+        f"{case.config} on {case.plant}: k_e {case.stiffness_n_per_m:.0f} N/m, "
+        f"surface {case.surface_offset_mm:+.0f} mm"
+    )
+    trace = RunTrace(label, rec.t_s, rec.z_m, rec.vz_m_per_s, rec.fn_n)
     metrics = contact_metrics(trace.t_s, trace.fz_n, f_d, start_s=0.0)
     fault = drv.fault()
     return RunResult(case, trace, rec.state, metrics, f_d, None if fault == "NONE" else fault)
@@ -243,7 +247,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if not args.no_figures:
         for plant in PLANTS:
             group = [
-                r.trace for r in results if r.case.config == "GUARDED" and r.case.plant == plant
+                RunTrace(
+                    f"k_e {r.case.stiffness_n_per_m:.0f}, {r.case.surface_offset_mm:+.0f} mm",
+                    r.trace.t_s,
+                    r.trace.z_m,
+                    r.trace.vz_m_per_s,
+                    r.trace.fz_n,
+                )
+                for r in results
+                if r.case.config == "GUARDED" and r.case.plant == plant and r.case.seed == 1
             ]
             if group:
                 plot_overlay(
