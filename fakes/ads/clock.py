@@ -7,7 +7,7 @@ Modes (``speed``):
   cycles (counted in ``skipped_resyncs``) and restarts its schedule from now, as a PLC that lost
   its time base would.
 - accelerated x N (N > 1, or below 1 for slow motion): the same with the period divided by N.
-- max (``math.inf``): cycles back to back, yielding between them so ADS clients get the lock.
+- max (``math.inf``): cycles back to back, yielding every 0.5 ms so ADS clients get the lock.
 - stepped (``None``): no thread; tests call ``advance(n)``.
 
 Each cycle runs under ``lock`` (the ADS server's runtime lock). The clock knows nothing of what a
@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
+MAX_MODE_YIELD_NS = 500_000  # max speed lets ADS requests in at least every 0.5 ms
 
 
 def parse_speed(text: str) -> float | None:
@@ -58,7 +59,11 @@ class CycleClock:
         speed: float | None = 1.0,
         period_ns: int = PERIOD_NS,
         max_catch_up_cycles: int = 200,
+        monotonic_ns: Callable[[], int] = time.monotonic_ns,
+        sleep: Callable[[float], None] = time.sleep,
     ) -> None:
+        self._now_ns = monotonic_ns  # injectable so the pacing can be tested on simulated time
+        self._sleep = sleep
         self._cycle = cycle
         self._lock = lock
         self.speed = speed
@@ -88,9 +93,11 @@ class CycleClock:
         self._thread.start()
 
     def stop(self) -> None:
+        """Stop the thread; safe to call from inside a cycle (the thread then ends after it)."""
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(5.0)
+        thread = self._thread
+        if thread is not None and thread is not threading.current_thread():
+            thread.join(5.0)
             self._thread = None
 
     def _run(self) -> None:
@@ -105,26 +112,32 @@ class CycleClock:
             raise
 
     def _run_max(self) -> None:
+        last_yield_ns = self._now_ns()
         while not self._stop.is_set():
             with self._lock:
                 self._cycle()
             self.stats.cycles += 1
-            time.sleep(0)  # hand the GIL (and so the lock) to waiting ADS threads
+            now_ns = self._now_ns()
+            if now_ns - last_yield_ns > MAX_MODE_YIELD_NS:
+                # Hand the GIL (and so the lock) to waiting ADS threads. Not every cycle: a
+                # sleep(0) costs tens of microseconds, far more than a small program's cycle.
+                self._sleep(0)
+                last_yield_ns = self._now_ns()
 
     def _run_paced(self, speed: float) -> None:
         wall_period_ns = max(1, round(self.period_ns / speed))
-        start_ns = time.monotonic_ns()
+        start_ns = self._now_ns()
         k = 0
         while not self._stop.is_set():
             due_ns = start_ns + k * wall_period_ns
-            now_ns = time.monotonic_ns()
+            now_ns = self._now_ns()
             if now_ns < due_ns:
                 # Sleep most of the way, then spin briefly: sleep alone overshoots by ~0.1 ms.
                 remaining_ns = due_ns - now_ns
                 if remaining_ns > 300_000:
-                    time.sleep((remaining_ns - 200_000) / 1e9)
-                while time.monotonic_ns() < due_ns:
-                    time.sleep(0)
+                    self._sleep((remaining_ns - 200_000) / 1e9)
+                while self._now_ns() < due_ns:
+                    self._sleep(0)
             else:
                 lateness_ns = now_ns - due_ns
                 self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
@@ -135,5 +148,5 @@ class CycleClock:
                 self._cycle()
             self.stats.cycles += 1
             k += 1
-            if time.monotonic_ns() > start_ns + k * wall_period_ns:
+            if self._now_ns() > start_ns + k * wall_period_ns:
                 self.stats.overruns += 1

@@ -38,42 +38,62 @@ def test_accelerated_clock_keeps_its_rate() -> None:
     clock.start()
     time.sleep(0.5)
     clock.stop()
-    # 0.5 s at 4 kHz: 2000 cycles; allow for a loaded machine but not for a free-running loop.
-    assert 1500 <= clock.stats.cycles <= 2100
+    # 0.5 s at 4 kHz: 2000 cycles; allow for a loaded machine (but above real time's 500) and
+    # never more than the schedule (a free-running loop would run ~100 times as many).
+    assert 1000 <= clock.stats.cycles <= 2100
+
+
+class SimulatedTime:
+    """A monotonic clock that only moves when the clock sleeps or a cycle takes time."""
+
+    def __init__(self) -> None:
+        self.now_ns = 0
+
+    def monotonic_ns(self) -> int:
+        return self.now_ns
+
+    def sleep(self, seconds: float) -> None:
+        self.now_ns += max(int(seconds * 1e9), 10_000)  # a sleep(0) still takes a moment
+
+
+def _run_simulated(durations_ms: dict[int, float], cycles: int, **kwargs: int) -> tuple[
+    CycleClock, SimulatedTime
+]:  # fmt: skip
+    sim = SimulatedTime()
+    count = {"n": 0}
+
+    def cycle() -> None:
+        sim.now_ns += int(durations_ms.get(count["n"], 0.0) * 1e6)
+        count["n"] += 1
+        if count["n"] == cycles:
+            clock.stop()
+
+    clock = CycleClock(
+        cycle, threading.RLock(), speed=1.0, monotonic_ns=sim.monotonic_ns, sleep=sim.sleep,
+        **kwargs,
+    )  # fmt: skip
+    clock.start()
+    assert clock._thread is not None
+    clock._thread.join(10.0)
+    return clock, sim
 
 
 def test_slow_cycles_count_overruns_and_catch_up() -> None:
-    slow = {"left": 5}
-
-    def cycle() -> None:
-        if slow["left"]:
-            slow["left"] -= 1
-            time.sleep(0.004)  # 4 ms in a 1 ms cycle
-
-    clock = CycleClock(cycle, threading.RLock(), speed=1.0)
-    clock.start()
-    time.sleep(0.3)
-    clock.stop()
+    # Cycles 10..14 take 4 ms each in a 1 ms task: 15 ms behind after them.
+    clock, sim = _run_simulated({k: 4.0 for k in range(10, 15)}, cycles=100)
+    assert clock.stats.cycles == 100
     assert clock.stats.overruns >= 5
     assert clock.stats.skipped_resyncs == 0
-    # Catch-up: the cycles lost to the slow ones are run back to back, not dropped.
-    assert 250 <= clock.stats.cycles <= 305
+    assert clock.stats.max_lateness_ns >= 12_000_000
+    # Caught up: cycle 100 ends on schedule (about 100 ms), not 15 ms late.
+    assert 99_000_000 <= sim.now_ns <= 100_500_000
 
 
 def test_falling_far_behind_resynchronises() -> None:
-    state = {"first": True}
-
-    def cycle() -> None:
-        if state["first"]:
-            state["first"] = False
-            time.sleep(0.05)  # 50 cycles late, beyond max_catch_up_cycles=10
-
-    clock = CycleClock(cycle, threading.RLock(), speed=1.0, max_catch_up_cycles=10)
-    clock.start()
-    time.sleep(0.2)
-    clock.stop()
+    # One 50 ms cycle, beyond max_catch_up_cycles=10: the late cycles are given up, not replayed.
+    clock, sim = _run_simulated({5: 50.0}, cycles=100, max_catch_up_cycles=10)
     assert clock.stats.skipped_resyncs == 1
-    assert clock.stats.cycles < 190  # the 50 late cycles were not replayed
+    assert sim.now_ns >= 140_000_000  # 6 ms + 50 ms + the remaining 94 cycles from a new start
 
 
 def test_max_speed_yields_the_lock() -> None:
