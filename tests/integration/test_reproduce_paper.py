@@ -7,10 +7,15 @@ each on a cold-start PLC, and checks every target of issue 3 on the metrics of t
 
 from __future__ import annotations
 
+import csv
+import json
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
+from cellctl.metrics import contact_metrics
 from scripts.cell_driver import (
     PRESETS_DIR,
     CellDriver,
@@ -18,7 +23,14 @@ from scripts.cell_driver import (
     new_cell,
     run_isolated,
 )
-from scripts.reproduce_paper import Case, check_targets, guarded_cases, paper_cases, run_cases
+from scripts.reproduce_paper import (
+    Case,
+    check_targets,
+    guarded_cases,
+    paper_cases,
+    run_cases,
+)
+from scripts.reproduce_paper import main as reproduce_main
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -142,3 +154,45 @@ def _every_preset_is_accepted_as_a_whole_block() -> None:
 
 def test_every_preset_is_accepted_as_a_whole_block() -> None:
     run_isolated(_every_preset_is_accepted_as_a_whole_block)
+
+
+def test_script_writes_the_logs_figures_and_json_the_issue_names(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert reproduce_main(["--out", str(tmp_path), "--json", "--only", "paper"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["config"] for r in rows] == ["E1a", "E1b", "E2a", "E2b", "E3a", "E3b"]
+    keys = {
+        "config", "plant", "stiffness_n_per_m", "surface_offset_mm", "contact_time_s",
+        "peak_force_n", "settle_after_contact_s", "liftoffs", "sustained_oscillation", "log",
+    }  # fmt: skip
+    for row in rows:
+        assert keys <= set(row)
+        log = Path(row["log"])
+        assert log.parent == tmp_path and log.with_suffix(".png").stat().st_size > 10_000
+        with log.open() as fh:
+            reader = csv.reader(fh)
+            assert next(reader) == ["t_s", "z_m", "vz_m_per_s", "fz_n", "state"]
+            body = list(reader)
+        t = np.array([float(r[0]) for r in body])
+        f = np.array([float(r[3]) for r in body])
+        assert body[0][4] == "APPROACH" and t[0] == 0.0
+        # The metrics of the written log are the ones printed: one definition everywhere.
+        again = contact_metrics(t, f, 10.0, start_s=0.0)
+        assert again.contact_time_s == pytest.approx(row["contact_time_s"], abs=1e-9)
+        assert again.peak_force_n == pytest.approx(row["peak_force_n"], abs=1e-3)
+        assert again.liftoffs == row["liftoffs"]
+        assert again.sustained_oscillation == row["sustained_oscillation"]
+
+
+def test_presets_extend_and_fail_clearly(tmp_path: Path) -> None:
+    (tmp_path / "base.yaml").write_text("params: {fKv: 50.0, fKp: 625.0}\n")
+    (tmp_path / "child.yaml").write_text("extends: base\nparams: {fKp: 100.0, fOmega: 10.0}\n")
+    (tmp_path / "loop.yaml").write_text("extends: loop\nparams: {}\n")
+    assert load_preset("child", tmp_path) == {"fKv": 50.0, "fKp": 100.0, "fOmega": 10.0}
+    with pytest.raises(ValueError, match="loops"):
+        load_preset("loop", tmp_path)
+    with pytest.raises(FileNotFoundError, match="no preset 'absent'"):
+        load_preset("absent", tmp_path)
+    # The shipped paper presets share the paper's parameters through paper-common.
+    assert load_preset("e2b")["fOmega"] == load_preset("e3a")["fOmega"] == 10.0
