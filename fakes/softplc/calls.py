@@ -6,7 +6,9 @@ from typing import TYPE_CHECKING, Any
 
 import blark.transform as tf
 
-from fakes.softplc.builtins import BUILTINS, conversion
+from fakes.softplc.builtins import BUILTINS, _ref_of, conversion
+from fakes.softplc.model import ReferenceType
+from fakes.softplc.stmts import assign_template
 from fakes.softplc.errors import PlcLoadError
 from fakes.softplc.exprs import ExprGen
 from fakes.softplc.model import PouKind, PouType, VarSection
@@ -168,7 +170,7 @@ class Calls:
             if v is None:
                 args.append(self.pc.init_code(d, g))
             else:
-                args.append(g.coerce(g.expr(v), d.var.type, node, f"input {d.var.name}"))
+                args.append(self._input_code(g, g.expr(v), d.var.type, node, d.var.name))
         result_index = 1
         for d in ci.outputs:
             target = outs.get(d.var.name.lower())
@@ -189,6 +191,13 @@ class Calls:
             inouts.append((result_index, place))
             result_index += 1
         return args, stores, inouts
+
+    def _input_code(self, g: ExprGen, val: Ex, t: Any, node: Any, name: str) -> str:
+        """An input value; a REFERENCE TO input binds to the caller's variable."""
+        code = g.coerce(val, t, node, f"input {name}")
+        if isinstance(unalias(t), ReferenceType):
+            return _ref_of(g, val, node, f"REFERENCE input {name}")
+        return code
 
     def _store_tmpl(self, g: ExprGen, place: Ex, t: Any, node: Any, what: str) -> str:
         if place.store is None:
@@ -272,13 +281,14 @@ class Calls:
                     "only inputs can be set in a call",
                 )
             val = g.expr(p.value)
-            code = g.coerce(val, d.var.type, node, f"input {pname}")
+            code = self._input_code(g, val, d.var.type, node, pname)
             lines.extend(g.ctx.pre)
             g.ctx.pre.clear()
-            if is_aggregate(d.var.type):
-                lines.append(f"_deep_set({f}.{d.var.name}, {code})")
+            target = Ex(f"{f}.{d.var.name}", d.var.type, store=f"{f}.{d.var.name} = {{}}")
+            if isinstance(unalias(d.var.type), ReferenceType):
+                lines.append(target.store.format(code))  # type: ignore[union-attr]
             else:
-                lines.append(f"{f}.{d.var.name} = {code}")
+                lines.append(assign_template(g, target, d.var.type, node).format(code))
         for d in info.all_items():
             if d.var.section is VarSection.IN_OUT and not any(
                 (_pname(p) or "").lower() == d.var.name.lower() for p in node.parameters

@@ -291,6 +291,14 @@ class ModuleGen:
             else:
                 code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
             em.emit(2, f"self.{d.var.name} = {code}", d.var.source)
+        fb_init = info.methods.get("fb_init")
+        if fb_init is not None:
+            # TwinCAT calls every level's FB_init implicitly once the instance is initialised
+            if len(fb_init.inputs) != 2 or fb_init.in_outs:
+                raise PlcLoadError(fb_init.loc, f"FB_init of {info.name} with parameters beyond "
+                                   "bInitRetains and bInCopyCode",
+                                   "initialise through VAR initial values instead")  # fmt: skip
+            em.emit(2, f"{info.pyname}.{fb_init.pyname}(self, False, False)", fb_init.loc)
         em.emit(2, "return None")
         em.emit(1, "def _set(self, o):")
         if info.base is not None:

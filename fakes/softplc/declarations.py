@@ -91,6 +91,7 @@ class TypeTable:
         self.types: dict[str, DataType] = {}
         self.library_names = {n.lower() for n in library_names}
         self.const_lookup: Callable[[str, str | None], Any] | None = None
+        self.missing_libs: list[str] = []  # referenced libraries nobody provides
 
     def add(self, name: str, t: DataType, loc: SourceLocation | None) -> None:
         key = name.lower()
@@ -116,9 +117,10 @@ class TypeTable:
             raise PlcLoadError(loc, f"type {raw} is not supported by the soft PLC", "use STRING")
         t = self.types.get(raw.lower())
         if t is None:
-            raise PlcLoadError(
-                loc, f"unknown type {raw}", "declare it in a DUT or check the library references"
-            )
+            hint = "declare it in a DUT or check the library references"
+            if self.missing_libs:
+                hint += f" (the soft PLC lacks {', '.join(self.missing_libs)})"
+            raise PlcLoadError(loc, f"unknown type {raw}", hint)
         return t
 
     def const_int(self, node: Any, loc: SourceLocation) -> int:

@@ -192,6 +192,7 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     units.append(_system_info_unit(tasks))
     pc = ProjectCompiler(src.name, units, tasks, libs)
     pc.missing_libs = missing
+    pc.types.missing_libs = missing
     model = pc.build_model()
     for t in tasks:
         for prog in t.programs:
