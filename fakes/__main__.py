@@ -26,6 +26,7 @@ from typing import Any
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
 from fakes.serve import OptionsError, ServiceOptions
+from fakes.softplc.errors import PlcLoadError
 
 # command -> name of its single argument (None: takes none)
 INJECT_ARGS: dict[str, str | None] = {
@@ -105,8 +106,14 @@ def serve(args: argparse.Namespace) -> int:
     except OptionsError as exc:
         print(f"serve: {exc}", file=sys.stderr)
         return 2
+    try:
+        target = _build_target(args)
+    except (OSError, ValueError, PlcLoadError) as exc:
+        # Load errors (fakes.softplc, fakes.config) say file:line and what is wrong.
+        print(f"serve: {exc}", file=sys.stderr)
+        return 1
     service = CellService.with_options(
-        _build_target(args),
+        target,
         options,
         files_root=args.files,
         reload=lambda: _build_target(args),

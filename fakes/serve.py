@@ -28,6 +28,7 @@ from fakes.ads.codec import parse_net_id
 from fakes.ads.constants import AdsState
 from fakes.ads.control import PORT_CONTROL, ControlPort
 from fakes.ads.server import DEFAULT_NET_ID, AdsServer
+from fakes.softplc.errors import PlcRuntimeError
 from fakes.softplc.tables import PlcImage
 
 log = structlog.get_logger(__name__)
@@ -197,6 +198,7 @@ class CellService:
         self._reload_thread: threading.Thread | None = None
         self.reloads = 0
         self.reload_error: str | None = None
+        self.plc_error: str | None = None  # the last PLC exception (the task stopped)
         self._register_commands()
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -232,7 +234,14 @@ class CellService:
 
     def _cycle(self) -> None:
         if self.server.plc_running:
-            self.target.step(1)
+            try:
+                self.target.step(1)
+            except PlcRuntimeError as exc:
+                # As on TwinCAT: an exception in the task stops the PLC; ADS stays up so the
+                # supervisor sees it (port 851 reads STOP) and can restart it (write_control RUN).
+                self.plc_error = str(exc)
+                self.server.plc.state = AdsState.STOP
+                log.error("PLC exception, PLC stopped", error=self.plc_error)
         self._service_cycles += 1
         # Notification time runs with the service's clock, so subscriptions keep their cadence
         # (and their stamps advance) even while the PLC application is stopped.
@@ -286,6 +295,7 @@ class CellService:
             "service_cycles": self._service_cycles,
             "reloads": self.reloads,
             "reload_error": self.reload_error,
+            "plc_error": self.plc_error,
         }
 
     def _register_commands(self) -> None:

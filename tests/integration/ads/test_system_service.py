@@ -148,3 +148,30 @@ def test_failed_reload_stays_in_config(tmp_path: Path) -> None:
             assert service.stats()["reload_error"] == "MAIN.TcPOU:3: syntax error"
         finally:
             system.close()
+
+
+class CrashingTarget(DoubleTarget):
+    """A program whose 5th cycle raises, as an array index out of bounds would."""
+
+    def step(self, cycles: int = 1) -> None:
+        super().step(cycles)
+        if self.cycles == 5:
+            from fakes.softplc.errors import PlcRuntimeError
+
+            raise PlcRuntimeError("array index 11 outside [0..10]")
+
+
+def test_plc_exception_stops_the_plc_not_the_service() -> None:
+    service = CellService(CrashingTarget(), net_id=next_net_id(), speed=None)
+    with service:
+        plc = connect(service)
+        try:
+            service.advance(10)
+            assert plc.read_state()[0] == AdsState.STOP
+            assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 5
+            assert service.stats()["plc_error"] == "array index 11 outside [0..10]"
+            plc.write_control(AdsState.RUN, 0, 0, pyads.PLCTYPE_INT)
+            service.advance(2)
+            assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 7
+        finally:
+            plc.close()
