@@ -7,12 +7,11 @@ from typing import TYPE_CHECKING, Any
 import blark.transform as tf
 
 from fakes.softplc.builtins import BUILTINS, _ref_of, conversion
-from fakes.softplc.model import ReferenceType
-from fakes.softplc.stmts import assign_template
 from fakes.softplc.errors import PlcLoadError
 from fakes.softplc.exprs import ExprGen
-from fakes.softplc.model import PouKind, PouType, VarSection
+from fakes.softplc.model import PouKind, PouType, ReferenceType, VarSection
 from fakes.softplc.pous import CallableInfo, PouInfo
+from fakes.softplc.stmts import assign_template
 from fakes.softplc.typesys import Ex, is_aggregate, unalias
 
 if TYPE_CHECKING:
