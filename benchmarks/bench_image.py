@@ -91,6 +91,31 @@ def main() -> None:
     print(f"reader(), one struct (handle path):  {one_fixed:12,.0f} reads/s")
     print(f"read_bytes, 100-sample batch:        {batch:12,.0f} batches/s "
           f"({batch * 100:,.0f} samples/s)")  # fmt: skip
+    cell_project()
+
+
+def cell_project() -> None:
+    """The same figures on the cell's own PLC program (GVL_Ads), when it loads."""
+    from pathlib import Path
+
+    from fakes.softplc import load_project
+
+    path = Path(__file__).resolve().parent.parent / "plc/CellCtl/CellPlc/CellPlc.plcproj"
+    try:
+        rt = load_project(path)
+    except Exception as exc:  # the synthetic figures above stand on their own
+        print(f"cell project not measured: {exc}")
+        return
+    rt.run(200)
+    image = rt.image
+    status = image.lookup("GVL_Ads.stStatus")
+    ring = image.lookup("GVL_Ads.aSamples")
+    element = image.lookup("GVL_Ads.aSamples[1]").index_offset - ring.index_offset
+    one = rate(lambda: image.read_bytes(status.index_group, status.index_offset, status.size))
+    at = ring.index_offset + 100 * element
+    batch = rate(lambda: image.read_bytes(ring.index_group, at, 100 * element))
+    print(f"cell GVL_Ads.stStatus ({status.size} B):      {one:12,.0f} reads/s")
+    print(f"cell GVL_Ads.aSamples, 100 x {element} B:    {batch:12,.0f} batches/s")
 
 
 if __name__ == "__main__":
