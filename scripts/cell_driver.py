@@ -120,6 +120,7 @@ def new_cell(
     seed: int = 1,
     friction_mu: float | None = None,
     start_height_mm: float = 100.0,
+    surface_normal: tuple[float, float, float] | None = None,
 ) -> Cell:
     """A fresh simulated cell: a cold-start PLC program, the plant with this scenario."""
     scenario: dict[str, Any] = {
@@ -132,6 +133,8 @@ def new_cell(
         scenario["stiffness_n_per_m"] = stiffness_n_per_m
     if friction_mu is not None:
         scenario["friction_mu"] = friction_mu
+    if surface_normal is not None:
+        scenario["surface_normal"] = list(surface_normal)
     sim = {"plant": plant, "scenario": scenario, "plc_project": str(PLC_PROJECT), "io_map": IO_MAP}
     return Cell.from_config(sim, base_dir=CONFIG_DIR, runtime=take_fresh_runtime())
 

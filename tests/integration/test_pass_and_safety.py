@@ -9,6 +9,7 @@ explicit RESET once the cause is gone. Everything goes through the PLC's ADS sym
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -113,6 +114,35 @@ def _full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> None:
     first_free = int(np.flatnonzero(after < LIFTED_N)[0])
     assert np.all(after[first_free:] < 1.0)
     assert drv.cell.plant.surface_distance_m > 0.04  # at the retract height (50 mm)
+
+
+def _pass_on_a_tilted_surface() -> None:
+    # Any planar surface: a workpiece tilted 10 degrees about y, known to the PLC through q1.
+    tilt = math.radians(10.0)
+    q1 = (math.sin(tilt), 0.0, math.cos(tilt))
+    drv = CellDriver(new_cell("fast-cell", 0.0, 19163.0, friction_mu=0.3, surface_normal=q1))
+    normal = {"fSurfaceNormalX": q1[0], "fSurfaceNormalY": q1[1], "fSurfaceNormalZ": q1[2]}
+    drv.commit_params({**load_preset("guarded-fast-cell-pass"), **normal})
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv.start_recording()
+    start = np.array(drv.cell.plant.position_m)
+    drv.request("START_PASS")
+    drv.wait_for(lambda: drv.state() == "IDLE", 8.0, "the pass to end in IDLE")
+    assert drv.fault() == "NONE"
+    rec = drv.recording()
+    state = np.array(rec.state)
+    trav = np.flatnonzero(state == "TRAVERSE")
+    assert trav.size > 0
+    dev = max_deviation_n(rec.t_s, rec.fn_n, F_D_N, rec.t_s[trav[0]], rec.t_s[trav[-1]])
+    assert dev is not None and dev <= TRAVERSE_BAND_N
+    # Approach and retract ran along q1, the traverse 50 mm along +x projected into the plane:
+    # the tool ends 50 mm further along the plane, at the retract height above it.
+    along = np.array([math.cos(tilt), 0.0, -math.sin(tilt)])
+    moved = np.array(drv.cell.plant.position_m) - start
+    assert float(along @ moved) == pytest.approx(0.05, abs=1e-3)
+    assert abs(moved[1]) < 1e-6
+    assert drv.cell.plant.surface_distance_m == pytest.approx(0.05, abs=1e-3)
 
 
 def _hold_freezes_the_traverse_and_keeps_the_force() -> None:
@@ -259,6 +289,10 @@ def _workspace_limit_stops() -> None:
 
 def test_full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> None:
     run_isolated(_full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly)
+
+
+def test_pass_on_a_tilted_surface() -> None:
+    run_isolated(_pass_on_a_tilted_surface)
 
 
 def test_hold_freezes_the_traverse_and_keeps_the_force() -> None:
