@@ -376,13 +376,26 @@ class StmtGen(ExprGen):
             raise self.err(s, "FOR ... BY needs a non-zero constant step", "")
         st = int(step.const)
         a = self.coerce(start, ctl.type, s, "FOR start")
-        if self._fast_for_ok(s, ctl):
+        # an end value whose variables the body changes is compared afresh each iteration, as
+        # the loop TwinCAT generates (counter := start; WHILE counter <= end ...) does
+        assigned, _names = scan_body(s.statements)
+        _a, end_names = scan_body(s.to)
+        moving_end = bool(assigned & end_names) and stop.const is NOCONST
+        if not moving_end and self._fast_for_ok(s, ctl):
             return out + self.fast_for(s, ctl, start, stop, a, st, depth, line)
-        b_tmp = self.ctx.new_tmp("e")
-        out.append((depth, f"{b_tmp} = {stop.code}", line))
+        if moving_end:
+            b_tmp = stop.code
+        else:
+            b_tmp = self.ctx.new_tmp("e")
+            out.append((depth, f"{b_tmp} = {stop.code}", line))
+        out.extend(self._flush(depth, line))
         out.append((depth, ctl.store.format(a), line))  # type: ignore[union-attr]
         cmp = "<=" if st > 0 else ">="
-        incr = ctl.store.format(f"{ctl.code} + {st}")  # type: ignore[union-attr]
+        from fakes.softplc.typesys import coerce as _coerce
+
+        nxt = _coerce(Ex(f"{ctl.code} + {st}", ctl.type, exact=False), ctl.type, self.loc(s),
+                      "FOR counter", self.pc.pous)  # fmt: skip
+        incr = ctl.store.format(nxt)  # type: ignore[union-attr]
         out.append((depth, f"while {ctl.code} {cmp} {b_tmp}:", line))
         self.ctx.loops.append({"continue_lines": [incr]})
         try:

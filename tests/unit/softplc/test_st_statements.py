@@ -248,3 +248,17 @@ F_FirstAbove := k;""",
     rt = run_main(tmp_path, "VAR\n a, b : INT;\nEND_VAR",
                   "a := F_FirstAbove(20);\nb := F_FirstAbove(1000);", f)  # fmt: skip
     assert (rt.read("MAIN.a"), rt.read("MAIN.b")) == (21, 105)
+
+
+def test_for_end_value_changed_in_the_body_is_compared_each_iteration(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    i, nEnd, nRuns : INT;\nEND_VAR",
+        """nEnd := 10;
+FOR i := 1 TO nEnd DO
+    nEnd := nEnd - 1;
+    nRuns := nRuns + 1;
+END_FOR""",
+    )
+    assert rt.read("MAIN.nRuns") == 5  # i = 1..5 against end 9, 8, 7, 6, 5
+    assert rt.read("MAIN.i") == 6
