@@ -182,7 +182,7 @@ class VarDecl:
     type: DataType
     section: VarSection = VarSection.LOCAL
     initial: object = None  # Python value per the representation above, or None for the default
-    constant: bool = False  # VAR CONSTANT: not allocated in the image unless persistent
+    constant: bool = False  # VAR CONSTANT: allocated as TwinCAT does (in the .tmc), read-only
     location: str | None = None  # "%I*", "%Q*", "%IX0.0"... (AT ...), None when not in the image
     comment: str = ""  # the declaration's trailing or preceding comment
     attributes: dict[str, str] = field(default_factory=dict)  # {attribute 'name' := 'value'}
