@@ -187,8 +187,9 @@ def test_cyclic_notification_every_cycle(served: CellService, plc: pyads.Connect
         stamps = STAMPS[-100:]
         now = datetime.datetime.now(datetime.UTC)
         assert abs((stamps[0] - now).total_seconds()) < 60
-        steps = {(b - a).total_seconds() for a, b in itertools.pairwise(stamps)}
-        assert steps == {0.001}
+        steps = [(b - a).total_seconds() for a, b in itertools.pairwise(stamps)]
+        # pyads rounds FILETIME (100 ns) to datetime's microseconds.
+        assert all(abs(step - 0.001) <= 1.5e-6 for step in steps), steps
     finally:
         plc.del_device_notification(*handles)
 
