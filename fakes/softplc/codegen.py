@@ -21,6 +21,7 @@ from fakes.softplc.model import (
     VarSection,
 )
 from fakes.softplc.pous import CallableInfo, PouInfo
+from fakes.softplc.scan import scan_body
 from fakes.softplc.stmts import Line, StmtGen
 from fakes.softplc.typesys import Ex, coerce, is_aggregate, is_fb, unalias
 
@@ -428,11 +429,19 @@ class ModuleGen:
             ptype: Any = prop.type if prop else None
             rv = DeclItem(VarDecl(ci.name, ptype, VarSection.INPUT, source=ci.loc), None)
             ctx.locals[ci.name.lower()] = LocalVar(f"l_{ci.name}", rv)
+        assigned, _names = scan_body(ci.body) if ci.body is not None else (set(), set())
         for d in ci.items:
             sec = d.var.section
             lv = ctx.locals[d.var.name.lower()]
             if sec in (VarSection.INPUT, VarSection.IN_OUT):
-                if sec is VarSection.INPUT and is_aggregate(d.var.type):
+                # a by-value aggregate input is copied unless the body provably leaves it alone
+                if (
+                    sec is VarSection.INPUT
+                    and is_aggregate(d.var.type)
+                    and (
+                        d.var.name.lower() in assigned or d.var.name.lower() in pc.referenced_names
+                    )
+                ):
                     prologue.append((f"{lv.pyname} = _clone({lv.pyname})", d.var.source))
                 continue
             g.cur_line = d.var.source.line if d.var.source else 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING, Any
 
 from fakes.softplc.f32 import round_f32
@@ -31,6 +32,10 @@ from fakes.softplc.typesys import (
 if TYPE_CHECKING:
     from fakes.softplc.errors import PlcLoadError
     from fakes.softplc.exprs import FnCtx
+
+
+# a name, attribute chain or constant subscript: cheap and side-effect free to evaluate twice
+_SIMPLE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])*")
 
 
 class OperatorMixin:
@@ -236,7 +241,11 @@ class OperatorMixin:
                 if b.const is not NOCONST and b.const != 0:
                     code = f"({ca} / {cb})"
                 else:
-                    code = f"_fdiv({ca}, {cb})"
+                    code = (
+                        f"({ca} / {cb} if {cb} else _fdiv({ca}, {cb}))"
+                        if _SIMPLE.fullmatch(cb)
+                        else f"_fdiv({ca}, {cb})"
+                    )
             else:
                 code = f"({ca} {op} {cb})"
             if t is REAL:  # single precision: every operation rounds, as the FPU's SSE path does

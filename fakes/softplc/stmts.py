@@ -27,6 +27,9 @@ def assign_template(g: ExprGen, place: Ex, t: Any, node: Any) -> str:
 
     tt = unalias(t)
     if isinstance(tt, ArrayType):
+        et = unalias(tt.element)
+        if not (isinstance(et, (ArrayType, StructType)) or is_fb(et)):
+            return f"{place.code}[:] = {{}}"  # scalar elements: a slice copy
         return f"_deep_set({place.code}, {{}})"
     if isinstance(tt, StructType) or is_fb(tt):
         return f"{place.code}._set({{}})"
