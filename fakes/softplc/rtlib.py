@@ -105,7 +105,11 @@ def _round_half_away(x: float) -> int:
     """REAL_TO_<int>: nearest integer, halves away from zero (REAL_TO_INT(-1.5) = -2)."""
     if x != x or x in (math.inf, -math.inf):
         raise PlcRuntimeError(f"conversion of {x} to an integer")
-    return math.floor(abs(x) + 0.5) * (1 if x >= 0 else -1)
+    a = abs(x)
+    r = math.floor(a)
+    if a - r >= 0.5:  # exact: a - floor(a) has no rounding error for doubles
+        r += 1
+    return r if x >= 0 else -r
 
 
 def _expt(a: float, b: float) -> float:

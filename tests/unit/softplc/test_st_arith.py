@@ -419,3 +419,10 @@ bEq := fTenth = 0.1;""",
     )
     assert rt.read("MAIN.fB") == 0.0
     assert rt.read("MAIN.bEq") is True
+
+
+def test_rounding_helper_at_the_halves() -> None:
+    from fakes.softplc.rtlib import _round_half_away
+
+    values = [0.49999999999999994, 0.5, 1.5, 2.5, -0.5, -2.5, -1.4, 7.0]
+    assert [_round_half_away(v) for v in values] == [0, 1, 2, 3, -1, -3, -1, 7]
