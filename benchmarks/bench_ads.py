@@ -5,8 +5,9 @@ Run: ``python benchmarks/bench_ads.py [--seconds S]``. Prints one line per figur
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
 2. Notifications: ``python -m fakes serve --speed N`` in a subprocess serving the fixture ST
-   project, pyads subscribed to the cycle counter in server-cycle mode (every cycle); for each
-   speed the delivered samples per second and the count lost (gaps in the counter).
+   project or the composed cell (config/sim.yaml), pyads subscribed to the cycle counter in
+   server-cycle mode (every cycle); for each speed the delivered samples per second and the count
+   lost (gaps in the counter).
 """
 
 from __future__ import annotations
@@ -63,9 +64,16 @@ def bench_round_trips(seconds: float) -> None:
             plc.close()
 
 
-def _serve(speed: str, net_id: str) -> tuple[subprocess.Popen[str], int]:
+# what to serve -> the UDINT that counts PLC cycles in it
+TARGETS = {
+    "fixture": (["--project", str(FIXTURE)], "GVL_Fx.nCounter"),
+    "cell": (["--config", str(REPO / "config" / "sim.yaml")], "GVL_Ads.stStatus.nCycleCount"),
+}
+
+
+def _serve(target: list[str], speed: str, net_id: str) -> tuple[subprocess.Popen[str], int]:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fakes", "serve", "--project", str(FIXTURE), "--port", "0",
+        [sys.executable, "-m", "fakes", "serve", *target, "--port", "0",
          "--net-id", net_id, "--speed", speed],
         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=REPO,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
@@ -79,10 +87,11 @@ def _serve(speed: str, net_id: str) -> tuple[subprocess.Popen[str], int]:
     return proc, int(match.group(1))
 
 
-def bench_notifications(seconds: float, speeds: list[str]) -> None:
+def bench_notifications(seconds: float, speeds: list[str], target_name: str, run: int) -> None:
+    target, counter = TARGETS[target_name]
     for n, speed in enumerate(speeds):
-        net_id = f"5.77.1.{n + 1}.1.1"
-        proc, port = _serve(speed, net_id)
+        net_id = f"5.77.{run}.{n + 1}.1.1"
+        proc, port = _serve(target, speed, net_id)
         try:
             plc = pyads.Connection(net_id, 851, f"127.0.0.1:{port}")
             plc.open()
@@ -103,7 +112,7 @@ def bench_notifications(seconds: float, speeds: list[str]) -> None:
             attr = pyads.NotificationAttrib(
                 ctypes.sizeof(pyads.PLCTYPE_UDINT), pyads.ADSTRANS_SERVERCYCLE, 10, 0
             )
-            handles = plc.add_device_notification("GVL_Fx.nCounter", attr, on_sample)
+            handles = plc.add_device_notification(counter, attr, on_sample)
             assert handles is not None
             time.sleep(seconds)
             plc.del_device_notification(*handles)
@@ -114,17 +123,19 @@ def bench_notifications(seconds: float, speeds: list[str]) -> None:
         with lock:
             got = list(values)
         lost = sum(b - a - 1 for a, b in itertools.pairwise(got) if b - a > 1)
-        print(f"notifications at speed {speed}: {len(got) / seconds:,.0f} samples/s delivered, "
-              f"{lost} lost")  # fmt: skip
+        rate = len(got) / seconds
+        print(f"notifications, {target_name} at speed {speed}: {rate:,.0f} samples/s, {lost} lost")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0)
     parser.add_argument("--speeds", default="realtime,5,max")
+    parser.add_argument("--targets", default="fixture,cell", help="fixture (small ST) and/or cell")
     args = parser.parse_args()
     bench_round_trips(args.seconds)
-    bench_notifications(args.seconds, args.speeds.split(","))
+    for run, name in enumerate(args.targets.split(","), start=1):
+        bench_notifications(args.seconds, args.speeds.split(","), name, run)
 
 
 if __name__ == "__main__":
