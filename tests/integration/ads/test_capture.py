@@ -70,6 +70,13 @@ def _session(service: CellService) -> None:
         service.advance(50)
         time.sleep(0.2)
         plc.del_device_notification(*handles)
+        # The file service: open (write), write, close, then delete.
+        handle = system.read_write(
+            120, (2 << 16) | 0x42, pyads.PLCTYPE_UDINT, "capture.bin", pyads.PLCTYPE_STRING
+        )
+        system.read_write(123, handle, None, [1, 2, 3, 4], pyads.PLCTYPE_BYTE * 4)
+        system.read_write(121, handle, None, None, None)
+        system.read_write(131, 2 << 16, None, "capture.bin", pyads.PLCTYPE_STRING)
         system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
         with pytest.raises(pyads.ADSError):
             plc.read_state()
