@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,24 +18,18 @@ EXPECTED = (PayloadError, FrameError)
 @SETTINGS
 @given(st.integers(0, 12), st.binary(max_size=128))
 def test_request_decoder(command: int, data: bytes) -> None:
-    try:
+    with contextlib.suppress(EXPECTED):
         decode_request(command, data)
-    except EXPECTED:
-        pass
 
 
 @SETTINGS
 @given(st.binary(max_size=256))
 def test_entry_decoders(data: bytes) -> None:
     for decode in (entries.decode_symbol_entry, entries.decode_datatype_entry):
-        try:
+        with contextlib.suppress(EXPECTED):
             decode(data, 0)
-        except EXPECTED:
-            pass
-    try:
+    with contextlib.suppress(EXPECTED):
         stream.decode_notification(data)
-    except EXPECTED:
-        pass
 
 
 @SETTINGS
@@ -46,10 +42,8 @@ def test_sum_decoders(data: bytes, count: int) -> None:
         sums.decode_sum_add_notifications,
         sums.decode_sum_handles,
     ):
-        try:
+        with contextlib.suppress(EXPECTED):
             decode(data, count)
-        except EXPECTED:
-            pass
 
 
 @SETTINGS
@@ -72,9 +66,7 @@ def test_mutated_entries_never_escape_as_other_errors() -> None:
         for i in range(len(raw)):
             for value in (0x00, 0xFF, 0x7F):
                 mutated = raw[:i] + bytes((value,)) + raw[i + 1 :]
-                try:
+                with contextlib.suppress(EXPECTED):
                     decode(mutated, 0)
-                except EXPECTED:
-                    pass
     with pytest.raises(PayloadError):
         entries.decode_datatype_entry(raw_type[:-8], 0)
