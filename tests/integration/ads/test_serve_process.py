@@ -115,7 +115,9 @@ def test_reconnect_after_injected_drop(served: Served) -> None:
 
 
 @pytest.mark.slow
-def test_notifications_for_10_s_at_1_khz_lose_nothing(served: Served) -> None:
+def test_notifications_for_10_s_at_1_khz_lose_nothing(served_cell: Served) -> None:
+    """The composed cell (soft PLC + plant + I/O map) in real time, its cycle counter streamed."""
+    served = served_cell
     plc = served.connection()
     lock = threading.Lock()
     samples: list[tuple[int, int]] = []  # (FILETIME, counter)
@@ -130,7 +132,7 @@ def test_notifications_for_10_s_at_1_khz_lose_nothing(served: Served) -> None:
         ctypes.sizeof(pyads.PLCTYPE_UDINT), pyads.ADSTRANS_SERVERCYCLE, max_delay=10, cycle_time=1
     )
     try:
-        handles = plc.add_device_notification("GVL_Fx.nCounter", attr, on_sample)
+        handles = plc.add_device_notification("GVL_Ads.stStatus.nCycleCount", attr, on_sample)
         assert handles is not None
         time.sleep(STREAM_S)
         plc.del_device_notification(*handles)
