@@ -145,8 +145,9 @@ def test_notifications_for_10_s_at_1_khz_lose_nothing(served_cell: Served) -> No
     counters = [value for _, value in got]
     gaps = [b - a for a, b in itertools.pairwise(counters) if b - a != 1]
     assert gaps == [], f"lost samples: {gaps[:10]}"
-    # Real time: 10 s of 1 ms cycles, give or take the start-up and a loaded CI machine.
-    assert len(counters) >= 0.9 * STREAM_S * 1000, stats
+    # Real time: 10 s of 1 ms cycles, less what a loaded CI machine costs (the clock gives up
+    # cycles it is more than 0.2 s late for; they are never lost samples, just not run).
+    assert len(counters) >= 0.8 * STREAM_S * 1000, stats
     stamps = [t for t, _ in got]
     assert all(b - a == CYCLE_100NS for a, b in itertools.pairwise(stamps))
 
