@@ -8,9 +8,11 @@ the language's semantics; that is the compiler's job.
 from __future__ import annotations
 
 import hashlib
+import multiprocessing
 import os
 import pickle
 import re
+import threading
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -137,6 +139,45 @@ def _cached(name: str, data: bytes, kind: str, parse: Any) -> list[SourceUnit]:
         except OSError:  # a read-only home: run without the cache
             pass
     return units  # type: ignore[no-any-return]
+
+
+def _pool_parse(path: str) -> bytes | None:
+    """Worker: the pickled units of one file, or None (the parent re-parses for the error)."""
+    try:
+        return pickle.dumps(_parse_object_file(Path(path)), protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:
+        return None
+
+
+def _prefetch(paths: list[Path]) -> None:
+    """Parse the files missing from both caches in parallel (blark needs seconds per large POU).
+    Only from a single-threaded process: forking one that runs threads is not safe."""
+    todo = []
+    for p in paths:
+        st = p.stat()
+        if (str(p.resolve()), st.st_size, st.st_mtime_ns) in _FILE_CACHE:
+            continue
+        cache = _disk_cache_dir()
+        if cache is not None and (cache / f"{_disk_key(p.name, p.read_bytes(), 'object')}.pickle"
+                                  ).is_file():  # fmt: skip
+            continue
+        todo.append(p)
+    workers = min(os.cpu_count() or 1, len(todo))
+    if workers < 2 or len(todo) < 3 or threading.active_count() > 1:
+        return
+    try:
+        ctx = multiprocessing.get_context("fork")
+    except ValueError:
+        return
+    with ctx.Pool(workers) as pool:
+        results = pool.map(_pool_parse, [str(p) for p in todo], chunksize=1)
+    for p, blob in zip(todo, results, strict=True):
+        if blob is None:
+            continue
+        units = pickle.loads(blob)
+        _cached(p.name, p.read_bytes(), "object", lambda u=units: u)
+        st = p.stat()
+        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = units
 
 
 def parse_object_file(path: Path) -> list[SourceUnit]:
@@ -330,17 +371,21 @@ def load_project_sources(path: str | Path) -> ProjectSources:
     name = _text(name_el) or proj.stem
     units: list[SourceUnit] = []
     tasks: list[TaskConfig] = []
+    items: list[Path] = []
     for item in root.iter(f"{ns}Compile"):
         include = item.get("Include") or ""
         rel = Path(*re.split(r"[\\/]", include))
         full = proj.parent / rel
-        suffix = full.suffix.lower()
         if not full.is_file():
             raise PlcLoadError(
                 SourceLocation(proj.name, 0),
                 f"<Compile Include={include!r}> names a missing file",
                 "add the file or remove the item from the .plcproj",
             )
+        items.append(full)
+    _prefetch([f for f in items if f.suffix.lower() in _OBJECT_SUFFIXES])
+    for full in items:
+        suffix = full.suffix.lower()
         if suffix in _OBJECT_SUFFIXES:
             units.extend(parse_object_file(full))
         elif suffix == ".tctto":

@@ -72,3 +72,16 @@ def test_missing_library_is_named_when_a_name_is_unresolved(tmp_path: Path) -> N
     )
     with pytest.raises(PlcLoadError, match=r"undeclared name F_FromLib.*Tc2_Utilities"):
         load_project(proj)
+
+
+def test_cold_parse_of_several_files_reports_the_syntax_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("SOFTPLC_CACHE_DIR", str(tmp_path / "cache"))  # nothing cached yet
+    fbs = [Pou(f"FUNCTION_BLOCK FB_{i}\nVAR\n    n : INT;\nEND_VAR", f"n := n + {i};")
+           for i in range(3)]  # fmt: skip
+    bad = Pou("FUNCTION_BLOCK FB_Bad\nVAR\n    n : INT;\nEND_VAR", "n := (n + ;")
+    proj = write_project(tmp_path / "p", Pou("PROGRAM MAIN\n" + DECL, ""), *fbs, bad)
+    with pytest.raises(PlcLoadError, match=r"FB_Bad\.TcPOU:\d+: syntax error"):
+        load_project(proj)
+    assert any((tmp_path / "cache").iterdir())  # the good files were cached
