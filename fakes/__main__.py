@@ -90,6 +90,22 @@ def _build_target(args: argparse.Namespace) -> Any:
     return CellTarget(Cell.from_config(args.config))
 
 
+def _reload_target(args: argparse.Namespace, old: Any) -> Any:
+    """A TwinCAT restart: the PLC program is loaded afresh, the machine stays where it is.
+
+    For the composed cell the new runtime is linked to the same plant (axes keep their
+    positions, the surface its shift), as a restarted CX5130 finds its drives as they were.
+    """
+    if isinstance(old, CellTarget):
+        from fakes.cell import Cell
+        from fakes.softplc.runtime import load_project
+
+        cell = old.cell
+        runtime = load_project(cell.config.plc_project)
+        return CellTarget(Cell(runtime, cell.plant, cell.io_map, config=cell.config))
+    return _build_target(args)
+
+
 def _log_to_stderr() -> None:
     # stdout carries exactly one line, the listening line, which callers parse.
     import structlog
@@ -116,7 +132,7 @@ def serve(args: argparse.Namespace) -> int:
         target,
         options,
         files_root=args.files,
-        reload=lambda: _build_target(args),
+        reload=lambda: _reload_target(args, service.target),
     )
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):

@@ -198,3 +198,25 @@ def test_the_composed_cell_with_plant_faults(served_cell: Served) -> None:
         assert plc.read_by_name("GVL_IO.stFtIn.nSampleCounter", pyads.PLCTYPE_UDINT) == counter
     finally:
         plc.close()
+
+
+def test_restart_reloads_the_program_but_keeps_the_machine(served_cell: Served) -> None:
+    plc = served_cell.connection()
+    system = pyads.Connection(served_cell.net_id, 10000, f"{served_cell.host}:{served_cell.port}")
+    system.open()
+    try:
+        time.sleep(0.5)
+        cycles = plc.read_by_name("GVL_Ads.stStatus.nCycleCount", pyads.PLCTYPE_UDINT)
+        sensor = plc.read_by_name("GVL_IO.stFtIn.nSampleCounter", pyads.PLCTYPE_UDINT)
+        assert cycles > 200
+        system.write_control(16, 0, 0, pyads.PLCTYPE_INT)
+        system.write_control(2, 0, 0, pyads.PLCTYPE_INT)
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while system.read_state()[0] != 5 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        # A fresh PLC (its cycle count starts again) on the same plant (the sensor kept counting).
+        assert plc.read_by_name("GVL_Ads.stStatus.nCycleCount", pyads.PLCTYPE_UDINT) < cycles
+        assert plc.read_by_name("GVL_IO.stFtIn.nSampleCounter", pyads.PLCTYPE_UDINT) > sensor
+    finally:
+        system.close()
+        plc.close()
