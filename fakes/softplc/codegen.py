@@ -72,15 +72,19 @@ def default_code(pc: Any, t: Any) -> str:
     return "None"  # references, pointers, interfaces
 
 
-def _flatten(pc: Any, init: Any, g: ExprGen, loc: SourceLocation | None) -> list[tuple[Any, int]]:
+def _flatten(
+    pc: Any, init: Any, g: ExprGen, loc: SourceLocation | None, keep_lists: bool
+) -> list[tuple[Any, int]]:
+    """(initial value node, repeat count) per element; nested brackets are flattened unless the
+    elements are arrays themselves (ARRAY OF ARRAY takes one bracketed list per element)."""
     out: list[tuple[Any, int]] = []
     for el in init.elements:
         count = 1
         if el.count is not None:
             count = pc.types.const_int(el.count, loc)
         elem = el.element
-        if isinstance(elem, tf.ArrayInitialization):
-            sub = _flatten(pc, elem, g, loc)
+        if isinstance(elem, tf.ArrayInitialization) and not (keep_lists and elem.brackets):
+            sub = _flatten(pc, elem, g, loc, keep_lists)
             out.extend(sub * count if count > 1 else sub)
         else:
             out.append((elem, count))
@@ -94,7 +98,7 @@ def init_code(pc: Any, g: ExprGen, t: Any, node: Any, loc: SourceLocation | None
     if isinstance(tt, ArrayType):
         if not isinstance(node, tf.ArrayInitialization):
             raise PlcLoadError(loc, f"initial value {node} for an array", "use [a, b, n(c)]")
-        elems = _flatten(pc, node, g, loc)
+        elems = _flatten(pc, node, g, loc, isinstance(unalias(tt.element), ArrayType))
         total = sum(c for _, c in elems)
         if total > tt.count:
             raise PlcLoadError(loc, f"{total} initial values for {tt.count} array elements", "")
@@ -420,7 +424,7 @@ class ModuleGen:
             from fakes.softplc.model import VarDecl
 
             rv = DeclItem(VarDecl(ci.name, ci.ret_type, VarSection.OUTPUT, source=ci.loc), None)
-            ctx.ret = LocalVar("l__ret" if ci.kind != "get" else f"l_{ci.name}", rv)
+            ctx.ret = LocalVar("_rv" if ci.kind != "get" else f"l_{ci.name}", rv)
             ctx.locals[ci.name.lower()] = ctx.ret
         if ci.kind == "set":
             from fakes.softplc.model import VarDecl

@@ -116,3 +116,80 @@ def test_enum_to_string_and_case_on_unqualified_members(tmp_path: Path) -> None:
                   "CASE e OF\n    Off: n := 1;\n    Red, Green: n := 2;\nEND_CASE", e)  # fmt: skip
     assert rt.read("MAIN.n") == 2
     assert rt.read("MAIN.e") == 6
+
+
+def test_nested_array_initialisers_enum_ranges_and_calls_in_loop_conditions(
+    tmp_path: Path,
+) -> None:
+    e = Dut("TYPE E_L :\n(\n    A,\n    B,\n    C,\n    D\n);\nEND_TYPE")
+    f = Pou("FUNCTION F_Next : BOOL\nVAR_INPUT\n    n : INT;\nEND_VAR\nVAR_OUTPUT\n"
+            "    nOut : INT;\nEND_VAR\nVAR\n    _ret : INT;\nEND_VAR",
+            "_ret := n + 1;\nnOut := _ret;\nF_Next := nOut < 5;")  # fmt: skip
+    rt = run_main(
+        tmp_path,
+        """VAR
+    aa : ARRAY[1..3] OF ARRAY[1..2] OF INT := [[1, 2], [3, 4], [5, 6]];
+    bLess : BOOL;
+    e : E_L := E_L.C;
+    nCase : INT;
+    n : INT;
+    nLoops : INT;
+END_VAR""",
+        """bLess := 'abc' < 'abd';
+CASE e OF
+    E_L.A..E_L.B: nCase := 1;
+    E_L.C..E_L.D: nCase := 2;
+END_CASE
+n := 0;
+WHILE F_Next(n, nOut => n) DO
+    nLoops := nLoops + 1;
+END_WHILE""",
+        e,
+        f,
+    )
+    assert rt.read("MAIN.aa") == [[1, 2], [3, 4], [5, 6]]
+    assert rt.read("MAIN.bLess") is True
+    assert rt.read("MAIN.nCase") == 2
+    assert (rt.read("MAIN.n"), rt.read("MAIN.nLoops")) == (5, 4)
+
+
+def test_this_method_calls_interface_inputs_and_fbs_inside_structs(tmp_path: Path) -> None:
+    itf = Itf("INTERFACE I_Src", ["METHOD Get : LREAL"])
+    src = Pou("FUNCTION_BLOCK FB_Src IMPLEMENTS I_Src\nVAR\n    f : LREAL := 2.0;\nEND_VAR", "",
+              methods=[("METHOD Get : LREAL", "Get := THIS^.f * 2.0;"),
+                       ("METHOD Twice : LREAL", "Twice := THIS^.Get() * 2.0;")])  # fmt: skip
+    user = Pou("FUNCTION_BLOCK FB_User\nVAR_INPUT\n    iSrc : I_Src;\nEND_VAR\nVAR_OUTPUT\n"
+               "    fOut : LREAL;\nEND_VAR\nVAR\n    refG : REFERENCE TO DINT;\nEND_VAR",
+               "IF iSrc <> 0 THEN\n    fOut := iSrc.Get();\nEND_IF\nrefG REF= GVL_X.nG;\n"
+               "refG := refG + 1;")  # fmt: skip
+    from tests.unit.softplc.stproj import Gvl
+
+    gvl = Gvl("GVL_X", "VAR_GLOBAL\n    nG : DINT;\n    aSt : ARRAY[0..1] OF ST_Box;\nEND_VAR")
+    box = Dut("TYPE ST_Box :\nSTRUCT\n    fbT : TON;\n    s : STRING(10) := 'box';\n"
+              "END_STRUCT\nEND_TYPE")  # fmt: skip
+    rt = run_main(
+        tmp_path,
+        """VAR
+    fbS : FB_Src;
+    fbU : FB_User;
+    f2 : LREAL;
+    n : UDINT;
+    nLen : INT;
+END_VAR""",
+        """fbU(iSrc := fbS);
+f2 := fbS.Twice();
+n := LREAL_TO_UDINT(2.5);
+GVL_X.aSt[1].fbT(IN := TRUE, PT := T#1MS);
+nLen := LEN(GVL_X.aSt[0].s);""",
+        itf,
+        src,
+        user,
+        gvl,
+        box,
+        cycles=3,
+    )
+    assert (rt.read("MAIN.fbU.fOut"), rt.read("MAIN.f2")) == (4.0, 8.0)
+    assert rt.read("MAIN.n") == 3
+    assert rt.read("GVL_X.nG") == 3
+    assert rt.read("GVL_X.aSt[1].fbT.Q") is True
+    assert rt.read("MAIN.nLen") == 3
