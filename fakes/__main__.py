@@ -25,7 +25,7 @@ from typing import Any
 
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
-from fakes.serve import OptionsError, ServiceOptions
+from fakes.serve import CellTarget, OptionsError, ServiceOptions
 from fakes.softplc.errors import PlcLoadError
 
 # command -> name of its single argument (None: takes none)
@@ -42,25 +42,6 @@ INJECT_ARGS: dict[str, str | None] = {
     "stats": None,
     "state": None,
 }
-
-
-class CellTarget:
-    """The composed cell (soft PLC + plant + I/O map) as the service's stepped target."""
-
-    def __init__(self, cell: Any) -> None:
-        self.cell = cell
-
-    @property
-    def image(self) -> Any:
-        return self.cell.runtime.image
-
-    @property
-    def faults(self) -> Any:
-        """The cell carries the fault methods (freeze_sensor, estop, ...)."""
-        return self.cell
-
-    def step(self, cycles: int = 1) -> None:
-        self.cell.step(cycles)
 
 
 def _options(config: Path | None) -> ServiceOptions:

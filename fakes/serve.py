@@ -144,6 +144,26 @@ class RuntimeTarget:
         self.runtime.run(cycles)
 
 
+class CellTarget:
+    """The composed cell (soft PLC + plant + I/O map) as the service's stepped target."""
+
+    def __init__(self, cell: Any) -> None:
+        self.cell = cell
+
+    @property
+    def image(self) -> PlcImage:
+        image: PlcImage = self.cell.runtime.image
+        return image
+
+    @property
+    def faults(self) -> Any:
+        """The cell carries the fault methods (freeze_sensor, estop, ...)."""
+        return self.cell
+
+    def step(self, cycles: int = 1) -> None:
+        self.cell.step(cycles)
+
+
 class CellService:
     """Composes target, clock and ADS server; ``start``/``stop`` or use as a context manager."""
 
