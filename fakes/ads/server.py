@@ -9,6 +9,13 @@ notifications are sampled at cycle boundaries (``after_cycle``).
 
 Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
 answer (on the client's own reader thread, never on the clock).
+
+Client side, checked with pyads 3.6 on Linux: ``pyads.Connection(net_id, 851, "127.0.0.1:PORT")``
+then ``open()`` is all it takes (AdsLib adds the route itself; its own NetId defaults to the local
+IP + ".1.1", and a target NetId equal to it works too). AdsLib maps one NetId to one host:port per
+process, so every server in one test process needs its own NetId. After a dropped connection
+AdsLib fails the next request only when it times out (``set_timeout``), then ``close()``/``open()``
+reconnects; handles and notifications must be created again.
 """
 
 from __future__ import annotations
