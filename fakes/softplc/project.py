@@ -112,7 +112,9 @@ def _disk_cache_dir() -> Path | None:
 
 def _disk_key(name: str, data: bytes, kind: str) -> str:
     h = hashlib.sha256()
-    for part in (_CACHE_FORMAT, getattr(blark, "__version__", "?"), kind, name):
+    # the record layout is part of the key: a changed SourceUnit never meets an old pickle
+    layout = ",".join([*SourceUnit.__dataclass_fields__, *PropertyUnit.__dataclass_fields__])
+    for part in (_CACHE_FORMAT, getattr(blark, "__version__", "?"), layout, kind, name):
         h.update(part.encode() + b"\0")
     h.update(data)
     return h.hexdigest()
