@@ -294,6 +294,15 @@ def _sizeof(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     return Ex(repr(size), ELEMENTARY["UDINT"], const=size)
 
 
+@builtin("TIME", "LTIME")
+def _now(g: ExprGen, args: list[Ex], node: Any) -> Ex:
+    """TIME() / LTIME(): the time at the start of the task cycle, ms (32 bit) / ns (64 bit)."""
+    _nargs(g, args, 0, node, str(node.name).upper())
+    if str(node.name).upper() == "TIME":
+        return Ex("((_rt.task_start_ns // 1000000) & 0xFFFFFFFF)", TIME)
+    return Ex("(_rt.task_start_ns & 0xFFFFFFFFFFFFFFFF)", LTIME)
+
+
 @builtin("TRUNC", "TRUNC_INT")
 def _trunc(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 1, node, "TRUNC")

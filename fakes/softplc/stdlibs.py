@@ -12,14 +12,6 @@ def _lib_text(name: str) -> str:
     return resources.files("fakes.softplc").joinpath("lib", name).read_text(encoding="utf-8")
 
 
-def _time_ms(rt: Any) -> int:
-    return int(rt.task_start_ns // 1_000_000) & 0xFFFFFFFF
-
-
-def _ltime_ns(rt: Any) -> int:
-    return int(rt.task_start_ns) & 0xFFFFFFFFFFFFFFFF
-
-
 def _task_index(rt: Any) -> int:
     return int(rt.current_task_index)
 
@@ -30,8 +22,6 @@ def builtin_libraries() -> list[Library]:
         sources=[("tc2_standard.st", _lib_text("tc2_standard.st"))],
         aliases=["Standard"],
     )
-    std.function("SOFTPLC_TIME", context=True)(_time_ms)
-    std.function("SOFTPLC_LTIME", context=True)(_ltime_ns)
     system = Library("Tc2_System", sources=[("tc2_system.st", _lib_text("tc2_system.st"))])
     system.function("GETCURTASKINDEXEX", context=True)(_task_index)
     return [std, system]

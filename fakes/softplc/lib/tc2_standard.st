@@ -1,11 +1,5 @@
 (* Tc2_Standard: the IEC 61131-3 standard function blocks, in Structured Text.
-   Timers read the task's cycle start time (SOFTPLC_TIME), as TwinCAT's timers do. *)
-
-FUNCTION SOFTPLC_TIME : TIME
-END_FUNCTION
-
-FUNCTION SOFTPLC_LTIME : LTIME
-END_FUNCTION
+   Timers read the task's cycle start time (TIME()), as TwinCAT's timers do. *)
 
 FUNCTION_BLOCK TON
 VAR_INPUT
@@ -23,10 +17,10 @@ END_VAR
 IF IN THEN
     IF NOT M THEN
         M := TRUE;
-        StartTime := SOFTPLC_TIME();
+        StartTime := TIME();
     END_IF
     IF NOT Q THEN
-        ET := SOFTPLC_TIME() - StartTime;
+        ET := TIME() - StartTime;
         IF ET >= PT THEN
             Q := TRUE;
             ET := PT;
@@ -59,9 +53,9 @@ IF IN THEN
 ELSIF Q THEN
     IF NOT M THEN
         M := TRUE;
-        StartTime := SOFTPLC_TIME();
+        StartTime := TIME();
     END_IF
-    ET := SOFTPLC_TIME() - StartTime;
+    ET := TIME() - StartTime;
     IF ET >= PT THEN
         Q := FALSE;
         ET := PT;
@@ -82,14 +76,14 @@ VAR
     StartTime : TIME;
 END_VAR
 IF Q THEN
-    ET := SOFTPLC_TIME() - StartTime;
+    ET := TIME() - StartTime;
     IF ET >= PT THEN
         Q := FALSE;
         ET := PT;
     END_IF
 ELSIF IN AND ET = T#0MS THEN
     Q := TRUE;
-    StartTime := SOFTPLC_TIME();
+    StartTime := TIME();
     ET := T#0MS;
     IF PT = T#0MS THEN
         Q := FALSE;

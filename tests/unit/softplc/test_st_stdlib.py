@@ -158,3 +158,11 @@ def test_tasks_run_at_their_own_cycle_times(tmp_path: Path) -> None:
     assert (rt.read("PRG_Fast.nTask"), rt.read("PRG_Slow.nTask")) == (2, 1)
     assert rt.cycle_count == 12
     assert rt.tick_ns == 1_000_000
+
+
+def test_time_function_reads_the_cycle_start(tmp_path: Path) -> None:
+    main = Pou("PROGRAM MAIN\nVAR\n    t : TIME;\n    lt : LTIME;\nEND_VAR",
+               "t := TIME();\nlt := LTIME();")  # fmt: skip
+    rt = load_project(write_project(tmp_path, main, tasks=[("PlcTask", 2000, ["MAIN"])]))
+    rt.run(4)
+    assert (rt.read("MAIN.t"), rt.read("MAIN.lt")) == (6, 6_000_000)
