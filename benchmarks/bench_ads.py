@@ -33,6 +33,7 @@ from fakes.serve import CellService  # noqa: E402
 from tests.integration.ads.conftest import DoubleTarget  # noqa: E402
 
 FIXTURE = REPO / "tests" / "integration" / "ads" / "plc_fixture" / "AdsFixture.plcproj"
+START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s for the cell
 
 
 def bench_round_trips(seconds: float) -> None:
@@ -79,7 +80,7 @@ def _serve(target: list[str], speed: str, net_id: str) -> tuple[subprocess.Popen
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )  # fmt: skip
     assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], 60)
+    ready, _, _ = select.select([proc.stdout], [], [], START_TIMEOUT_S)
     match = re.match(r"listening [\d.]+:(\d+) ", proc.stdout.readline()) if ready else None
     if match is None:
         proc.kill()
