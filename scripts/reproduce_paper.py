@@ -102,14 +102,19 @@ class RunResult:
             "plant": c.plant,
             "stiffness_n_per_m": c.stiffness_n_per_m,
             "surface_offset_mm": c.surface_offset_mm,
-            "contact_time_s": m.contact_time_s,
-            "peak_force_n": m.peak_force_n,
-            "settle_after_contact_s": m.settle_after_contact_s,
+            "contact_time_s": _rounded(m.contact_time_s, 6),
+            "peak_force_n": _rounded(m.peak_force_n, 4),
+            "settle_after_contact_s": _rounded(m.settle_after_contact_s, 6),
             "liftoffs": m.liftoffs,
             "sustained_oscillation": m.sustained_oscillation,
             "log": log,
             "fault": self.fault,
         }
+
+
+def _rounded(value: float | None, digits: int) -> float | None:
+    """Sample times are whole milliseconds: drop the float noise of differences for printing."""
+    return None if value is None else round(value, digits)
 
 
 def run_case(case: Case) -> RunResult:
