@@ -196,3 +196,33 @@ def test_presets_extend_and_fail_clearly(tmp_path: Path) -> None:
         load_preset("absent", tmp_path)
     # The shipped paper presets share the paper's parameters through paper-common.
     assert load_preset("e2b")["fOmega"] == load_preset("e3a")["fOmega"] == 10.0
+
+
+def _paper_row(config: str, **metrics: Any) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "config": config, "plant": "paper-cell", "stiffness_n_per_m": 19163.0,
+        "surface_offset_mm": 0.0, "contact_time_s": 1.0, "peak_force_n": 20.0,
+        "settle_after_contact_s": 0.5, "liftoffs": 0, "sustained_oscillation": False,
+        "log": None, "fault": None,
+    }  # fmt: skip
+    row.update(metrics)
+    return row
+
+
+@pytest.mark.parametrize(
+    ("good", "bad"),
+    [
+        (
+            _paper_row("E1a", contact_time_s=2.3, peak_force_n=60.0),
+            _paper_row("E1a", contact_time_s=2.3, peak_force_n=30.0),
+        ),
+        (_paper_row("E1b", contact_time_s=5.2), _paper_row("E1b", contact_time_s=3.0)),
+        (_paper_row("E2a"), _paper_row("E2a", sustained_oscillation=True)),
+        (_paper_row("E2b", liftoffs=1), _paper_row("E2b", settle_after_contact_s=1.0)),
+        (_paper_row("E3a", settle_after_contact_s=None), _paper_row("E3a")),
+        (_paper_row("E3b", settle_after_contact_s=None), _paper_row("E3b", contact_time_s=None)),
+    ],
+)
+def test_target_check_per_paper_configuration(good: dict[str, Any], bad: dict[str, Any]) -> None:
+    assert check_targets([good]) == []
+    assert len(check_targets([bad])) == 1
