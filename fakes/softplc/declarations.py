@@ -391,11 +391,9 @@ def pou_vars(
 
 
 def struct_or_fb_attrs(node: Any, comments: dict[int, list[str]]) -> dict[str, str]:
-    line = int(getattr(getattr(node, "meta", None), "line", 0) or 0)
-    texts = meta_comments(node)
-    for ln in range(max(1, line - 6), line + 1):
-        texts += comments.get(ln, [])
-    return pragma_attributes(texts)
+    """The pragmas blark attaches to a declaration (those written just before it)."""
+    del comments
+    return pragma_attributes(meta_comments(node))
 
 
 def pack_mode(attrs: dict[str, str]) -> int | None:
