@@ -11,8 +11,16 @@ from hypothesis import strategies as st
 from fakes.softplc import Runtime, load_project
 from tests.unit.softplc.stproj import Pou, write_project
 
-TYPES = {"SINT": (8, True), "INT": (16, True), "DINT": (32, True), "LINT": (64, True),
-         "USINT": (8, False), "UINT": (16, False), "UDINT": (32, False), "ULINT": (64, False)}  # fmt: skip
+TYPES = {
+    "SINT": (8, True),
+    "INT": (16, True),
+    "DINT": (32, True),
+    "LINT": (64, True),
+    "USINT": (8, False),
+    "UINT": (16, False),
+    "UDINT": (32, False),
+    "ULINT": (64, False),
+}
 
 
 def wrap(v: int, bits: int, signed: bool) -> int:
@@ -38,9 +46,13 @@ def rt(tmp_path_factory: pytest.TempPathFactory) -> Runtime:
     body = []
     for t in TYPES:
         decl.append(f"    a{t}, b{t}, add{t}, sub{t}, mul{t}, div{t}, mod{t}, neg{t} : {t};")
-        body += [f"add{t} := a{t} + b{t};", f"sub{t} := a{t} - b{t};", f"mul{t} := a{t} * b{t};",
-                 f"neg{t} := -a{t};",
-                 f"IF b{t} <> 0 THEN div{t} := a{t} / b{t}; mod{t} := a{t} MOD b{t}; END_IF"]  # fmt: skip
+        body += [
+            f"add{t} := a{t} + b{t};",
+            f"sub{t} := a{t} - b{t};",
+            f"mul{t} := a{t} * b{t};",
+            f"neg{t} := -a{t};",
+            f"IF b{t} <> 0 THEN div{t} := a{t} / b{t}; mod{t} := a{t} MOD b{t}; END_IF",
+        ]
     decl.append("END_VAR")
     root: Path = tmp_path_factory.mktemp("intprops")
     return load_project(write_project(root, Pou("\n".join(decl), "\n".join(body))))
