@@ -356,6 +356,53 @@ def _ref(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     return Ex(code, ReferenceType(args[0].type), kind="value")
 
 
+def _whole_object(g: ExprGen, a: Ex, n: Ex, node: Any, name: str) -> Any:
+    """The target type of ``ADR(x)`` when ``n`` is SIZEOF(x): only whole-object memory
+    operations have a meaning on the soft PLC's Python objects."""
+    from fakes.softplc.model import PointerType
+
+    pt = unalias(a.type)
+    if a.kind != "adr" or not isinstance(pt, PointerType):
+        raise g.err(node, f"{name} of something other than ADR(variable)",
+                    f"write {name}(ADR(x), ..., SIZEOF(x))")  # fmt: skip
+    size = g.pc.size_of(pt.target, node, g)
+    if n.const is NOCONST or n.const != size:
+        raise g.err(node, f"{name} of {n.code} bytes of a {size}-byte variable",
+                    "only whole variables (SIZEOF(x)) can be copied or cleared here")  # fmt: skip
+    return pt.target
+
+
+@builtin("MEMSET")
+def _memset(g: ExprGen, args: list[Ex], node: Any) -> Ex:
+    _nargs(g, args, 3, node, "MEMSET")
+    t = _whole_object(g, args[0], args[2], node, "MEMSET")
+    if args[1].const != 0:
+        raise g.err(node, "MEMSET with a fill byte other than 0", "assign the values instead")
+    if _scalar(t):
+        zero = (
+            "False" if is_bool(t) else ("0.0" if is_float(t) else ("''" if is_string(t) else "0"))
+        )
+        return Ex(f"({args[0].code}.set({zero}) or 1)", ELEMENTARY["UDINT"])
+    return Ex(f"_zero({args[0].code})", ELEMENTARY["UDINT"])
+
+
+@builtin("MEMCPY", "MEMMOVE")
+def _memcpy(g: ExprGen, args: list[Ex], node: Any) -> Ex:
+    from fakes.softplc.typesys import same_type
+
+    _nargs(g, args, 3, node, "MEMCPY")
+    t = _whole_object(g, args[0], args[2], node, "MEMCPY")
+    src = unalias(args[1].type)
+    if args[1].kind != "adr" or not same_type(getattr(src, "target", None), t):
+        raise g.err(node, "MEMCPY between variables of different types",
+                    "assign the variable instead (dst := src)")  # fmt: skip
+    if _scalar(t):
+        return Ex(f"({args[0].code}.set({args[1].code}.get()) or 1)", ELEMENTARY["UDINT"])
+    if isinstance(unalias(t), ArrayType):
+        return Ex(f"(_deep_set({args[0].code}, {args[1].code}) or 1)", ELEMENTARY["UDINT"])
+    return Ex(f"({args[0].code}._set({args[1].code}) or 1)", ELEMENTARY["UDINT"])
+
+
 @builtin("__ISVALIDREF")
 def _isvalid(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 1, node, "__ISVALIDREF")

@@ -202,6 +202,37 @@ def _clone(v: Any) -> Any:
     return v
 
 
+def _zero_of(v: Any) -> Any:
+    if isinstance(v, bool):
+        return False
+    if isinstance(v, int):
+        return 0
+    if isinstance(v, float):
+        return 0.0
+    if isinstance(v, str):
+        return ""
+    return None  # references, pointers, interfaces: all bits zero is "unset"
+
+
+def _zero(obj: Any) -> int:
+    """MEMSET(ADR(x), 0, SIZEOF(x)): every leaf of a struct/array/FB to its zero value."""
+    if isinstance(obj, list):
+        for i, v in enumerate(obj):
+            if isinstance(v, list) or hasattr(v, "_set"):
+                _zero(v)
+            else:
+                obj[i] = _zero_of(v)
+        return 1
+    for cls in type(obj).__mro__:
+        for name in getattr(cls, "__slots__", ()):
+            v = getattr(obj, name)
+            if isinstance(v, list) or hasattr(v, "_set"):
+                _zero(v)
+            else:
+                setattr(obj, name, _zero_of(v))
+    return 1
+
+
 def _init_obj(obj: Any, pairs: tuple[tuple[str, Any], ...]) -> Any:
     for name, value in pairs:
         setattr(obj, name, value)

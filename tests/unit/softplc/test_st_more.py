@@ -193,3 +193,30 @@ nLen := LEN(GVL_X.aSt[0].s);""",
     assert rt.read("GVL_X.nG") == 3
     assert rt.read("GVL_X.aSt[1].fbT.Q") is True
     assert rt.read("MAIN.nLen") == 3
+
+
+def test_memset_and_memcpy_of_whole_variables(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        """VAR
+    a : ST_Vec := (x := 1.0, y := 2.0);
+    b : ST_Vec;
+    aN : ARRAY[0..3] OF INT := [1, 2, 3, 4];
+    aM : ARRAY[0..3] OF INT;
+    n : DINT := 7;
+END_VAR""",
+        """MEMCPY(ADR(b), ADR(a), SIZEOF(b));
+MEMCPY(ADR(aM), ADR(aN), SIZEOF(aM));
+MEMSET(ADR(a), 0, SIZEOF(a));
+MEMSET(ADR(n), 0, SIZEOF(n));""",
+        ST_VEC,
+    )
+    assert rt.read("MAIN.b") == {"x": 1.0, "y": 2.0}
+    assert rt.read("MAIN.aM") == [1, 2, 3, 4]
+    assert rt.read("MAIN.a") == {"x": 0.0, "y": 0.0}
+    assert rt.read("MAIN.n") == 0
+
+
+def test_partial_memcpy_is_rejected(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"MEMCPY of 4 bytes of a 8-byte variable"):
+        run_main(tmp_path, "VAR\n a, b : LREAL;\nEND_VAR", "MEMCPY(ADR(b), ADR(a), 4);")
