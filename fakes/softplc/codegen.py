@@ -327,7 +327,7 @@ class ModuleGen:
                 owner=info,
                 kind="body",
             )
-            self.gen_body(body_ci, info, 2, temps_only=True)
+            self.gen_body(body_ci, info, 2)
         for ci in info.methods.values():
             self.gen_callable(ci, info, depth=1)
         for prop in info.props.values():
@@ -337,7 +337,7 @@ class ModuleGen:
                 self.gen_callable(prop.setter, info, depth=1)
         for ci in info.actions.values():
             em.emit(1, f"def {ci.pyname}(self):", ci.loc)
-            self.gen_body(ci, info, 2, temps_only=True)
+            self.gen_body(ci, info, 2)
         em.emit(0, "")
         stat = [d for d in info.items if d.var.section is VarSection.STAT]
         if stat:
@@ -401,11 +401,9 @@ class ModuleGen:
             else:
                 em.emit(depth + 1, f"return {call}")
             return
-        self.gen_body(ci, owner, depth + 1, temps_only=False)
+        self.gen_body(ci, owner, depth + 1)
 
-    def gen_body(
-        self, ci: CallableInfo, owner: PouInfo | None, depth: int, temps_only: bool
-    ) -> None:
+    def gen_body(self, ci: CallableInfo, owner: PouInfo | None, depth: int) -> None:
         pc = self.pc
         ctx = FnCtx(pc, ci.file, owner, ci.kind, ci.name)
         ctx.callable = ci
@@ -462,7 +460,6 @@ class ModuleGen:
         em.emit_lines(depth, lines, ci.file)
         ret = return_stmt(ctx)
         em.emit(depth, ret if ret != "return" else "return None", ci.loc)
-        del temps_only
 
 
 def _wrappable(t: Any) -> bool:

@@ -163,6 +163,8 @@ class ExprGen(OperatorMixin):
 
     def enum_value(self, node: Any) -> Ex:
         name = str(node.name)
+        if node.type_name is not None:  # E_Mode#Run
+            return self.qualified_enum(str(node.type_name), name, node)
         if "." in name:
             q, _, n = name.rpartition(".")
             return self.qualified_enum(q, n, node)

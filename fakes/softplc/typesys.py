@@ -275,9 +275,7 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
             return coerce(Ex(ex.code, s, ex.lit, ex.const, ex.exact), t.base, loc, what, pous)
         raise fail(f"use a value of {t.name}")
     if isinstance(t, (StructType, ArrayType)):
-        if same_type(s, t) or (
-            isinstance(s, StructType) and isinstance(t, StructType) and _struct_extends(s, t, pous)
-        ):
+        if same_type(s, t):
             return ex.code
         raise fail("both sides must have the same type")
     if isinstance(t, PouType) and t.kind is PouKind.INTERFACE:
@@ -301,10 +299,6 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
             return ex.code
         raise fail("")
     raise fail("")
-
-
-def _struct_extends(s: StructType, t: StructType, pous: dict[str, Any]) -> bool:
-    return False
 
 
 def _tn(t: Any, ex: Ex | None) -> str:
