@@ -466,8 +466,6 @@ def convert(g: ExprGen, a: Ex, dst: Any, node: Any) -> Ex:
             return Ex(f"(1 if {a.code} else 0)", dst)
         if is_float(s):
             return Ex(wrap_code(f"_round_half_away({a.code})", dst), dst)
-        if unalias(s) is LTIME and False:
-            pass
         rng, srng = value_range(dst), value_range(s)
         if a.const is not NOCONST and rng and rng[0] <= a.const <= rng[1]:
             return Ex(repr(a.const), dst, const=a.const)
