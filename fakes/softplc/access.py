@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from fakes.softplc.f32 import round_f32
@@ -157,42 +158,63 @@ class Accessors:
 def _compile_steps(
     root: Any, steps: list[tuple[str, Any]], t: Any, path: str, model: ProgramModel
 ) -> tuple[Getter, Setter]:
+    # Every step goes through a struct, FB or array member (paths cannot pass references), and
+    # those objects keep their identity for the runtime's life (assignments and reset() copy in
+    # place), so the parent is bound once.
     *head, last = steps
-
-    def parent() -> Any:
-        o = root
-        for kind, key in head:
-            o = getattr(o, key) if kind == "attr" else o[key]
-        return o
-
+    parent = root
+    for kind, key in head:
+        parent = getattr(parent, key) if kind == "attr" else parent[key]
     kind, key = last
-    if not head and kind == "attr":
-
-        def getter() -> Any:
-            return getattr(root, key)
-    elif kind == "attr":
-
-        def getter() -> Any:
-            return getattr(parent(), key)
-    else:
-
-        def getter() -> Any:
-            return parent()[key]
-
     tt = unalias(t)
+    getter: Getter
+    getter = partial(getattr, parent, key) if kind == "attr" else partial(parent.__getitem__, key)
+    if isinstance(tt, (StructType, PouType, ArrayType)):
+
+        def set_aggregate(value: Any) -> None:
+            _assign_aggregate(getter(), tt, value, path, model)
+
+        return getter, set_aggregate
+    check = checker(tt, path)
+    store: Callable[[Any], None]
+    store = partial(setattr, parent, key) if kind == "attr" else partial(parent.__setitem__, key)
 
     def setter(value: Any) -> None:
-        if isinstance(tt, (StructType, PouType, ArrayType)):
-            _assign_aggregate(getter(), tt, value, path, model)
-            return
-        v = check_value(value, tt, path)
-        p = parent()
-        if kind == "attr":
-            setattr(p, key, v)
-        else:
-            p[key] = v
+        store(check(value))
 
     return getter, setter
+
+
+def checker(t: Any, path: str) -> Callable[[Any], Any]:
+    """A fast converter/validator for one scalar type (what ``check_value`` does, specialised)."""
+    t = unalias(t)
+    if isinstance(t, ElementaryType) and t.kind in (
+        ElementaryKind.SIGNED,
+        ElementaryKind.UNSIGNED,
+        ElementaryKind.DURATION,
+        ElementaryKind.DATE,
+    ):
+        lo, hi = value_range(t) or (0, 0)
+
+        def check_int(v: Any) -> Any:
+            if type(v) is int and lo <= v <= hi:
+                return v
+            return check_value(v, t, path)  # raises the precise error (or accepts an int subclass)
+
+        return check_int
+    if isinstance(t, ElementaryType) and t.kind is ElementaryKind.FLOAT and t.name == "LREAL":
+
+        def check_lreal(v: Any) -> Any:
+            if type(v) is float:
+                return v
+            return check_value(v, t, path)
+
+        return check_lreal
+    return partial(_check_generic, t, path)
+
+
+def _check_generic(t: Any, path: str, v: Any) -> Any:
+    return check_value(v, t, path)
 
 
 def _assign_aggregate(target: Any, t: Any, value: Any, path: str, model: ProgramModel) -> None:
