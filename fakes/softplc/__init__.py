@@ -1,4 +1,13 @@
-"""Structured Text runtime: loads a TwinCAT PLC project, compiles it to Python, runs it."""
+"""Structured Text runtime: loads a TwinCAT PLC project, compiles it to Python, runs it.
+
+``load_project(path) -> Runtime`` is the entry point. The pipeline:
+``project`` (the .plcproj, its objects and tasks, parsed by blark; cached by content),
+``compiler`` + ``declarations``/``resolve`` (types, constants and variables -> ``model``),
+``codegen`` + ``exprs``/``operators``/``stmts``/``calls``/``builtins`` (type-checked Python source
+for the whole project, one module), ``runtime`` (exec, tasks, values by path via ``access``,
+the memory image from ``image``). ``library`` adds PLC libraries (ST declarations plus Python
+implementations); ``lib/*.st`` holds Tc2_Standard and Tc2_System.
+"""
 
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
 from fakes.softplc.library import Library, register_library
