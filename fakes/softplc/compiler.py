@@ -203,6 +203,7 @@ class ProjectCompiler(ResolveMixin):
                     raise PlcLoadError(loc, "UNION members", "not supported")
                 items.append(el)
             decls = build_vars(items, VarSection.LOCAL, False, self.types, u.file, u.comments)
+            _no_duplicates(decls, t.name)
             t.members = [d.var for d in decls]
             self.struct_units[t.name.lower()] = (t, u, decls)
             if t.extends and not isinstance(self.types.types.get(t.extends.lower()), StructType):
@@ -247,6 +248,7 @@ class ProjectCompiler(ResolveMixin):
                 continue
             items.extend(build_vars(block.items, section, constant, self.types, u.file, u.comments))
         loc = loc_of(u.file, u.gvl_blocks[0]) if u.gvl_blocks else SourceLocation(u.file, 0)
+        _no_duplicates(items, u.name)
         model = GlobalList(u.name, [d.var for d in items], "qualified_only" in attrs, attrs, loc)
         info = GvlInfo(u.name, u.file, items, model, pyname=f"G_{u.name}")
         old = self.gvls.get(u.name.lower())
@@ -274,6 +276,7 @@ class ProjectCompiler(ResolveMixin):
         d = u.decl
         info = self.pous[str(d.name).lower()]
         info.items = self._decl_blocks(d.declarations, u.file, u.comments)
+        _no_duplicates(info.items, info.name)
         for it in info.items:
             if it.var.section is VarSection.INST:
                 raise PlcLoadError(it.var.source, "VAR_INST", "declare the variable in the FB")
@@ -388,6 +391,10 @@ class ProjectCompiler(ResolveMixin):
                 "",
             )
         info.base = base
+        for d in info.items:
+            if base.find_var(d.var.name) is not None:
+                raise PlcLoadError(d.var.source, f"{info.name}.{d.var.name} is already declared "
+                                   f"in the base {base.name}", "rename it")  # fmt: skip
         info.model.extends = base.name
         depth = 0
         cur: PouInfo | None = base
@@ -434,3 +441,13 @@ class ProjectCompiler(ResolveMixin):
         from fakes.softplc.codegen import init_code
 
         return init_code(self, g, d.var.type, d.init_node, d.var.source)
+
+
+def _no_duplicates(items: list[DeclItem], owner: str) -> None:
+    seen: dict[str, DeclItem] = {}
+    for d in items:
+        key = d.var.name.lower()
+        if key in seen:
+            raise PlcLoadError(d.var.source, f"{owner}.{d.var.name} is declared twice",
+                               f"the first declaration is at {seen[key].var.source}")  # fmt: skip
+        seen[key] = d

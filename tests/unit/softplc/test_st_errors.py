@@ -85,3 +85,8 @@ def test_cold_parse_of_several_files_reports_the_syntax_error(
     with pytest.raises(PlcLoadError, match=r"FB_Bad\.TcPOU:\d+: syntax error"):
         load_project(proj)
     assert any((tmp_path / "cache").iterdir())  # the good files were cached
+
+
+def test_duplicate_declarations_are_rejected(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:7: MAIN\.N is declared twice.*TcPOU:6"):
+        run_main(tmp_path, "VAR\n    n : INT;\n    N : DINT;\nEND_VAR", "")
