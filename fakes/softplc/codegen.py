@@ -173,6 +173,7 @@ class ModuleGen:
         self.pc = pc
         self.em = Emitter()
         self.make: list[tuple[str, SourceLocation | None]] = []
+        self.current: SourceLocation | None = None  # the POU being generated, for error messages
 
     def generate(self) -> Emitter:
         pc = self.pc
@@ -279,6 +280,7 @@ class ModuleGen:
         em.emit(0, "")
 
     def gen_fb(self, info: PouInfo) -> None:
+        self.current = info.loc
         em = self.em
         base = info.base.pyname if info.base is not None else "_FbBase"
         em.emit(0, f"class {info.pyname}({base}):", info.loc)
@@ -364,6 +366,7 @@ class ModuleGen:
         em.emit(0, "")
 
     def gen_callable(self, ci: CallableInfo, owner: PouInfo | None, depth: int = 0) -> None:
+        self.current = ci.loc
         em = self.em
         params = [f"l_{d.var.name}" for d in ci.inputs + ci.in_outs]
         if ci.kind == "set":

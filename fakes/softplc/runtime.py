@@ -193,7 +193,16 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     pc = ProjectCompiler(src.name, units, tasks, libs)
     pc.missing_libs = missing
     pc.types.missing_libs = missing
-    model = pc.build_model()
+    try:
+        model = pc.build_model()
+    except PlcLoadError:
+        raise
+    except Exception as exc:  # a compiler defect: still say where, never a bare traceback
+        raise PlcLoadError(
+            None,
+            f"internal compiler error while reading declarations: {type(exc).__name__}: {exc}",
+            "report it with the ST source",
+        ) from exc
     for t in tasks:
         for prog in t.programs:
             info = pc.pous.get(prog.lower())
@@ -203,7 +212,17 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
                     f"task {t.name} calls {prog}, which is not a PROGRAM",
                     "fix the <PouCall> or declare the PROGRAM",
                 )
-    em = ModuleGen(pc).generate()
+    gen = ModuleGen(pc)
+    try:
+        em = gen.generate()
+    except PlcLoadError:
+        raise
+    except Exception as exc:  # a compiler defect: name the POU being generated
+        raise PlcLoadError(
+            gen.current,
+            f"internal compiler error: {type(exc).__name__}: {exc}",
+            "report it with the ST source",
+        ) from exc
     rt = Runtime()
     rt.model = model
     rt.source = em.source
