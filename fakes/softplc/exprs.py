@@ -300,6 +300,8 @@ class ExprGen(OperatorMixin):
         )
 
     def subscript(self, ex: Ex, el: Any, node: Any) -> Ex:
+        if ex.kind == "prop":
+            ex = self.read_prop(ex, node)
         ex = self.auto_deref(ex)
         t = unalias(ex.type)
         if isinstance(t, PointerType):
@@ -353,6 +355,7 @@ class ExprGen(OperatorMixin):
             kind="place",
             extra={
                 "inside": ex.extra.get("inside", True),
+                "rvalue": ex.extra.get("rvalue", False),
                 "ref": f"_ItemRef({ex.code}, {code_idx})",
             },
         )
@@ -367,6 +370,8 @@ class ExprGen(OperatorMixin):
             return self.qualified_enum(ex.extra["enum"].name, name, node)
         if ex.kind == "ns_lib":
             return self.pc.global_name(self, name, node)
+        if ex.kind == "prop":
+            ex = self.read_prop(ex, node)
         if ex.kind == "super":
             pou: PouInfo = ex.extra["pou"]
             m = pou.find_method(name)
@@ -390,6 +395,7 @@ class ExprGen(OperatorMixin):
                 kind="place",
                 extra={
                     "inside": ex.extra.get("inside", True),
+                    "rvalue": ex.extra.get("rvalue", False),
                     "ref": f"_AttrRef({ex.code}, {m2.name!r})",
                 },
             )
@@ -444,7 +450,7 @@ class ExprGen(OperatorMixin):
         obj = ex.extra["obj"]
         code = f"{obj}.{prop.getter.pyname}()"
         store = f"{obj}.{prop.setter.pyname}({{}})" if prop.setter is not None else None
-        return Ex(code, prop.type, store=store, kind="place", extra={"prop": prop})
+        return Ex(code, prop.type, store=store, kind="place", extra={"prop": prop, "rvalue": True})
 
 
 def _is_stable_aggregate(t: Any) -> bool:

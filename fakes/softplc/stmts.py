@@ -110,16 +110,20 @@ class StmtGen(ExprGen):
             if prop.setter is None:
                 raise self.err(node, f"property {prop.name} has no Set accessor", "")
             return Ex(
-                f"{ex.extra['obj']}.{prop.getter.pyname if prop.getter else '?'}()",
+                "",
                 prop.type,
                 store=f"{ex.extra['obj']}.{prop.setter.pyname}({{}})",
                 kind="place",
+                extra={"prop": prop},
             )
         self.check_writable(ex, node)
         return ex
 
     def check_writable(self, ex: Ex, node: Any) -> None:
         var = ex.decl
+        if ex.extra.get("rvalue"):
+            raise self.err(node, f"{node} is part of a value returned by a property or call",
+                           "assign the whole property, or a variable")  # fmt: skip
         if var is not None and var.constant:
             raise self.err(
                 node,
@@ -151,7 +155,10 @@ class StmtGen(ExprGen):
         for tnode in s.variables:
             place = self.target(tnode)
             code = self.coerce(val, place.type, tnode, f"assignment to {tnode}")
-            tmpl = assign_template(self, place, place.type, tnode)
+            if place.extra.get("prop") is not None:
+                tmpl = place.store or ""  # a property takes the whole value through its setter
+            else:
+                tmpl = assign_template(self, place, place.type, tnode)
             lines.append(tmpl.format(code))
         return lines
 

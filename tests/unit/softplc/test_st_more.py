@@ -220,3 +220,16 @@ MEMSET(ADR(n), 0, SIZEOF(n));""",
 def test_partial_memcpy_is_rejected(tmp_path: Path) -> None:
     with pytest.raises(PlcLoadError, match=r"MEMCPY of 4 bytes of a 8-byte variable"):
         run_main(tmp_path, "VAR\n a, b : LREAL;\nEND_VAR", "MEMCPY(ADR(b), ADR(a), 4);")
+
+
+def test_struct_property_set_as_a_whole_and_members_of_its_value_are_read_only(
+    tmp_path: Path,
+) -> None:
+    fb = Pou("FUNCTION_BLOCK FB_Holder\nVAR\n    stV : ST_Vec;\nEND_VAR", "",
+             props=[("PROPERTY PV : ST_Vec", "PV := stV;", "stV := PV;")])  # fmt: skip
+    decl = "VAR\n fb : FB_Holder;\n v : ST_Vec := (x := 3.0);\n f : LREAL;\nEND_VAR"
+    rt = run_main(tmp_path, decl, "fb.PV := v;\nf := fb.PV.x;", fb, ST_VEC)
+    assert rt.read("MAIN.fb.stV") == {"x": 3.0, "y": 0.0}
+    assert rt.read("MAIN.f") == 3.0
+    with pytest.raises(PlcLoadError, match=r"part of a value returned by a property"):
+        run_main(tmp_path / "b", "VAR\n fb : FB_Holder;\nEND_VAR", "fb.PV.x := 1.0;", fb, ST_VEC)
