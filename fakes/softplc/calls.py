@@ -31,8 +31,14 @@ class Calls:
         name_node = node.name
         if isinstance(name_node, tf.SimpleVariable) and not name_node.dereferenced:
             key = str(name_node.name).upper()
+            owner = g.ctx.owner
             shadowed = g.ctx.locals.get(key.lower()) is not None or (
-                g.ctx.owner is not None and g.ctx.owner.find_var(key) is not None
+                owner is not None
+                and (
+                    owner.find_var(key) is not None
+                    or owner.find_method(key) is not None
+                    or owner.find_action(key) is not None
+                )
             )
             builtin = key in BUILTINS or conversion(key) is not None
             if not shadowed and builtin and self.pc.user_function(key) is None:
