@@ -420,6 +420,8 @@ class ProjectCompiler(ResolveMixin):
         if g_check is not None:
             g_check(place, node)
         code = coerce(src, place.type, g.loc(node), f"output binding to {node}", self.pous)
+        if place.extra.get("prop") is not None and place.store is not None:
+            return place.store.replace("{}", code, 1)  # a property takes the value whole
         return assign_template(g, place, place.type, node).replace("{}", code, 1)
 
     def size_of(self, t: Any, node: Any, g: ExprGen) -> int:

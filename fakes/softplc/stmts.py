@@ -121,7 +121,7 @@ class StmtGen(ExprGen):
 
     def check_writable(self, ex: Ex, node: Any) -> None:
         var = ex.decl
-        if ex.extra.get("rvalue"):
+        if ex.extra.get("rvalue") and ex.extra.get("prop") is None:
             raise self.err(node, f"{node} is part of a value returned by a property or call",
                            "assign the whole property, or a variable")  # fmt: skip
         if var is not None and var.constant:
@@ -130,6 +130,8 @@ class StmtGen(ExprGen):
                 f"assignment to the constant {var.name}",
                 "VAR CONSTANT cannot be changed at run time",
             )
+        if ex.extra.get("prop") is not None and ex.store is None:
+            raise self.err(node, f"property {ex.extra['prop'].name} has no Set accessor", "")
         if ex.kind not in ("place",) or (ex.store is None and ex.decl is None):
             raise self.err(node, f"{node} is not a variable and cannot be assigned", "")
         if var is not None and var.constant:
