@@ -236,8 +236,10 @@ def test_struct_property_set_as_a_whole_and_members_of_its_value_are_read_only(
 
 
 def test_fb_output_bound_to_a_property(tmp_path: Path) -> None:
-    fb = Pou("FUNCTION_BLOCK FB_Flag\nVAR\n    bStored : BOOL;\n    t : TON;\nEND_VAR",
-             "t(IN := TRUE, PT := T#0MS, Q => PFlag);",
-             props=[("PROPERTY PFlag : BOOL", "PFlag := bStored;", "bStored := PFlag;")])  # fmt: skip
+    fb = Pou(
+        "FUNCTION_BLOCK FB_Flag\nVAR\n    bStored : BOOL;\n    t : TON;\nEND_VAR",
+        "t(IN := TRUE, PT := T#0MS, Q => PFlag);",
+        props=[("PROPERTY PFlag : BOOL", "PFlag := bStored;", "bStored := PFlag;")],
+    )
     rt = run_main(tmp_path, "VAR\n fb : FB_Flag;\nEND_VAR", "fb();", fb)
     assert rt.read("MAIN.fb.bStored") is True
