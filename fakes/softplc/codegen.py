@@ -59,7 +59,11 @@ def default_code(pc: Any, t: Any) -> str:
             for k, v in t.values.items():
                 if k.lower() == init.lower():
                     return repr(v)
-        return "0"
+        # CODESYS/TwinCAT: the first member, unless some member is 0 (then 0)
+        values = list(t.values.values())
+        if not values or 0 in values:
+            return "0"
+        return repr(values[0])
     if isinstance(t, StructType):
         return f"S_{t.name}()"
     if isinstance(t, ArrayType):

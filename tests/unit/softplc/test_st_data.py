@@ -246,3 +246,12 @@ def test_alias_types(tmp_path: Path) -> None:
     )
     assert rt.read("MAIN.n") == -(2**31)
     assert rt.read("MAIN.v") == [0.0, 0.0, 1.0]
+
+
+def test_enum_variables_start_at_the_first_member_unless_one_is_zero(tmp_path: Path) -> None:
+    e_no_zero = Dut("TYPE E_Prio :\n(\n    Low := 3,\n    High := 7\n);\nEND_TYPE")
+    e_zero_later = Dut("TYPE E_Z :\n(\n    First := 5,\n    Zero := 0\n);\nEND_TYPE")
+    e_default = Dut("TYPE E_D :\n(\n    P := 1,\n    Q := 2\n) := Q;\nEND_TYPE")
+    rt = run_main(tmp_path, "VAR\n a : E_Prio;\n b : E_Z;\n c : E_D;\nEND_VAR", "",
+                  e_no_zero, e_zero_later, e_default)  # fmt: skip
+    assert (rt.read("MAIN.a"), rt.read("MAIN.b"), rt.read("MAIN.c")) == (3, 0, 2)
