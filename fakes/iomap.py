@@ -25,6 +25,8 @@ from typing import Any, Protocol
 from fakes.config import ConfigError, read_yaml
 from fakes.plant import Plant
 from fakes.softplc import model as m
+from fakes.softplc.access import locate
+from fakes.softplc.typesys import unalias
 
 # Plant signal name -> IEC type of the channel (what a linked variable's size must match).
 _FT_CHANNELS = {
@@ -50,7 +52,6 @@ _AXIS_OUT = {  # PLC %Q* -> drive RxPDO
     "target_velocity": "DINT",
 }
 _AXIS_RE = re.compile(r"^axis([1-9][0-9]*)\.([a-z_]+)$")
-_PATH_RE = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([^\]]+)\]")
 
 
 class IoMapError(ConfigError):
@@ -237,24 +238,19 @@ def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> tupl
     """Check that the variable exists in the process image, in the channel's direction, at its
     size; return the declared name of its GVL/PROGRAM and its Python path below that instance.
     """
-    root, _, rest = link.plc.partition(".")
-    var_name, _, _ = rest.replace("[", ".[").partition(".")
-    found_root = _container(model, root)
-    if found_root is None:
-        raise IoMapError(f"{link.where}: no GVL or PROGRAM {root!r} in the PLC project")
-    root_name, decls = found_root
-    decl = next((d for d in decls if d.name.lower() == var_name.lower()), None)
-    if decl is None:
-        raise IoMapError(f"{link.where}: {root} has no variable {var_name!r}")
+    try:
+        where = locate(model, link.plc)
+    except KeyError as exc:
+        raise IoMapError(f"{link.where}: {exc.args[0]}") from None
+    decl = where.decl
     want = "%I" if channel.to_plc else "%Q"
     if not (decl.location or "").upper().startswith(want):
         kind = "an input (AT %I*)" if channel.to_plc else "an output (AT %Q*)"
         raise IoMapError(
-            f"{link.where}: {root}.{decl.name} must be {kind} to link {link.plant}, "
+            f"{link.where}: {where.root}.{decl.name} must be {kind} to link {link.plant}, "
             f"it is {'AT ' + decl.location if decl.location else 'not in the process image'}"
         )
-    rest_path = link.plc[len(root) + 1 + len(var_name) :]
-    t, py_path = _member_path(model, decl.type, rest_path, link)
+    t = unalias(where.type)
     size = _size(t)
     expected = m.ELEMENTARY[channel.iec_type].size
     if size < 0:
@@ -267,71 +263,7 @@ def _check_variable(model: m.ProgramModel, link: Link, channel: Channel) -> tupl
             f"{link.where}: {link.plc} is {m.type_name(t)} ({size} bytes); "
             f"{link.plant} is {channel.iec_type} ({expected} bytes)"
         )
-    if not decl.name.isidentifier():  # pragma: no cover - ST identifiers always are
-        raise IoMapError(f"{link.where}: {decl.name!r} is not an identifier")
-    return root_name, f".{decl.name}{py_path}"
-
-
-def _container(model: m.ProgramModel, root: str) -> tuple[str, list[m.VarDecl]] | None:
-    for g in model.globals:
-        if g.name.lower() == root.lower():
-            return g.name, g.vars
-    for p in model.programs:
-        if p.name.lower() == root.lower():
-            return p.name, p.vars
-    return None
-
-
-def _resolve(model: m.ProgramModel, t: m.DataType) -> m.DataType:
-    while True:
-        if isinstance(t, m.AliasType):
-            t = t.target
-        elif isinstance(t, m.StructType | m.PouType) and t.name in model.data_types:
-            return model.data_types[t.name]
-        else:
-            return t
-
-
-def _members(model: m.ProgramModel, t: m.StructType) -> list[m.VarDecl]:
-    """Members of a struct, those of its EXTENDS base first."""
-    base = model.data_types.get(t.extends) if t.extends else None
-    inherited = _members(model, base) if isinstance(base, m.StructType) else []
-    return inherited + t.members
-
-
-def _member_path(
-    model: m.ProgramModel, t: m.DataType, path: str, link: Link
-) -> tuple[m.DataType, str]:
-    """Walk ``.member`` and ``[i, j]`` steps; the final type and the Python path of the value."""
-    py = []
-    for member, index in _PATH_RE.findall(path):
-        t = _resolve(model, t)
-        if member:
-            members = _members(model, t) if isinstance(t, m.StructType) else []
-            found = next((d for d in members if d.name.lower() == member.lower()), None)
-            if found is None:
-                raise IoMapError(f"{link.where}: {link.plc}: no member {member!r}")
-            if not found.name.isidentifier():  # pragma: no cover - ST identifiers always are
-                raise IoMapError(f"{link.where}: {found.name!r} is not an identifier")
-            py.append(f".{found.name}")
-            t = found.type
-            continue
-        if not isinstance(t, m.ArrayType):
-            raise IoMapError(f"{link.where}: {link.plc}: indexing a non-array")
-        try:
-            indexes = [int(part) for part in index.split(",")]
-        except ValueError:
-            raise IoMapError(f"{link.where}: {link.plc}: indexes must be integers") from None
-        if len(indexes) != len(t.dims):
-            raise IoMapError(f"{link.where}: {link.plc}: needs {len(t.dims)} index(es)")
-        flat = 0
-        for i, (lo, hi) in zip(indexes, t.dims, strict=True):
-            if not lo <= i <= hi:
-                raise IoMapError(f"{link.where}: {link.plc}: index {i} outside {lo}..{hi}")
-            flat = flat * (hi - lo + 1) + (i - lo)  # row-major flat list, as the runtime holds it
-        py.append(f"[{flat}]")
-        t = t.element
-    return _resolve(model, t), "".join(py)
+    return where.root, where.python_path
 
 
 def _size(t: m.DataType) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from functools import partial
 from typing import Any
 
@@ -17,6 +18,7 @@ from fakes.softplc.model import (
     ProgramModel,
     StringType,
     StructType,
+    VarDecl,
     VarSection,
 )
 from fakes.softplc.typesys import unalias, value_range
@@ -98,61 +100,92 @@ def check_value(value: Any, t: Any, path: str) -> Any:
     raise TypeError(f"{path}: cannot write a {getattr(t, 'name', t)} as a whole here")
 
 
+@dataclass(frozen=True)
+class Located:
+    """Where a full path leads: its GVL/PROGRAM, the top-level declaration, and the steps below.
+
+    ``steps`` are ``("attr", declared name)`` or ``("idx", flat index)``, applied in order to the
+    root instance (arrays are flat row-major lists, see model.py).
+    """
+
+    root: str  # declared name of the GVL or PROGRAM
+    decl: VarDecl  # the top-level variable the path starts with
+    steps: tuple[tuple[str, Any], ...]
+    type: Any  # the type the path ends at
+
+    @property
+    def python_path(self) -> str:
+        """The steps as Python attribute/index syntax below the root instance."""
+        return "".join(f".{v}" if k == "attr" else f"[{v}]" for k, v in self.steps)
+
+
+def locate(model: ProgramModel, path: str) -> Located:
+    """Resolve ``GVL.var.member[i]`` against the program model; raises KeyError saying why."""
+    parts = path.split(".")
+    head = parts[0].strip().lower()
+    roots = [(g.name, g.vars) for g in model.globals]
+    roots += [(p.name, _members(p, model)) for p in model.programs]
+    root = next((r for r in roots if r[0].lower() == head), None)
+    if root is None or len(parts) < 2:
+        raise KeyError(f"{path}: no GVL or PROGRAM {parts[0]!r}")
+    root_name, members = root
+    steps: list[tuple[str, Any]] = []
+    t: Any = None
+    top: VarDecl | None = None
+    for n, part in enumerate(parts[1:]):
+        m = _PART.fullmatch(part)
+        if m is None:
+            raise KeyError(f"{path}: cannot parse {part!r}")
+        name, subs = m.group(1), m.group(2)
+        if n > 0:
+            members = _members(t, model)
+            if not members:
+                raise KeyError(f"{path}: {name} is not below a struct or FB")
+        decl = next((v for v in members if v.name.lower() == name.lower()), None)
+        if decl is None:
+            if n == 0:
+                raise KeyError(f"{path}: no member {name}: {root_name} has no variable {name!r}")
+            raise KeyError(f"{path}: no member {name!r}")
+        top = top or decl
+        steps.append(("attr", decl.name))
+        t = decl.type
+        for sub in re.findall(r"\[([^\]]*)\]", subs):
+            at = unalias(t)
+            if not isinstance(at, ArrayType):
+                raise KeyError(f"{path}: [{sub}]: indexing a non-array")
+            try:
+                idx = [int(x) for x in sub.split(",")]
+            except ValueError:
+                raise KeyError(f"{path}: indexes must be integers, got [{sub}]") from None
+            if len(idx) != len(at.dims):
+                raise KeyError(f"{path}: needs {len(at.dims)} index(es), got {len(idx)}")
+            flat = 0
+            for i, (lo, hi) in zip(idx, at.dims, strict=True):
+                if not lo <= i <= hi:
+                    raise KeyError(f"{path}: index {i} outside {lo}..{hi}")
+                flat = flat * (hi - lo + 1) + (i - lo)
+            steps.append(("idx", flat))
+            t = at.element
+    assert top is not None  # len(parts) >= 2 guarantees one step
+    return Located(root_name, top, tuple(steps), t)
+
+
 class Accessors:
     def __init__(self, model: ProgramModel, instances: dict[str, Any]) -> None:
         self.model = model
         self.instances = instances
-        self.roots: dict[str, tuple[Any, Any]] = {}
-        for g in model.globals:
-            self.roots[g.name.lower()] = (instances[g.name], ("gvl", g))
-        for p in model.programs:
-            self.roots[p.name.lower()] = (instances[p.name], p)
         self.cache: dict[str, tuple[Getter, Setter, Any]] = {}
 
     def resolve(self, path: str) -> tuple[Getter, Setter, Any]:
         hit = self.cache.get(path)
         if hit is not None:
             return hit
-        parts = path.split(".")
-        root = self.roots.get(parts[0].strip().lower())
-        if root is None or len(parts) < 2:
-            raise KeyError(f"{path}: no GVL or PROGRAM named {parts[0]!r}")
-        obj, desc = root
-        members = desc[1].vars if isinstance(desc, tuple) else _members(desc, self.model)
-        # steps: ("attr", name) or ("idx", flat index); evaluated against live objects
-        steps: list[tuple[str, Any]] = []
-        t: Any = None
-        for n, part in enumerate(parts[1:]):
-            m = _PART.fullmatch(part)
-            if m is None:
-                raise KeyError(f"{path}: cannot parse {part!r}")
-            name, subs = m.group(1), m.group(2)
-            if n > 0:
-                members = _members(t, self.model)
-                if not members:
-                    raise KeyError(f"{path}: {name} is not below a struct or FB")
-            decl = next((v for v in members if v.name.lower() == name.lower()), None)
-            if decl is None:
-                raise KeyError(f"{path}: no member {name}")
-            steps.append(("attr", decl.name))
-            t = decl.type
-            for sub in re.findall(r"\[([^\]]*)\]", subs):
-                at = unalias(t)
-                if not isinstance(at, ArrayType):
-                    raise KeyError(f"{path}: [{sub}] on a non-array")
-                idx = [int(x) for x in sub.split(",")]
-                if len(idx) != len(at.dims):
-                    raise KeyError(f"{path}: {len(idx)} indexes for {len(at.dims)} dimensions")
-                flat = 0
-                for i, (lo, hi) in zip(idx, at.dims, strict=True):
-                    if not lo <= i <= hi:
-                        raise KeyError(f"{path}: index {i} outside {lo}..{hi}")
-                    flat = flat * (hi - lo + 1) + (i - lo)
-                steps.append(("idx", flat))
-                t = at.element
-        getter, setter = _compile_steps(obj, steps, t, path, self.model)
-        self.cache[path] = (getter, setter, t)
-        return getter, setter, t
+        where = locate(self.model, path)
+        getter, setter = _compile_steps(
+            self.instances[where.root], list(where.steps), where.type, path, self.model
+        )
+        self.cache[path] = (getter, setter, where.type)
+        return getter, setter, where.type
 
 
 def _compile_steps(
