@@ -346,19 +346,7 @@ class ExprGen(OperatorMixin):
             if flat_const:
                 parts.append(str(flat_const))
             code_idx = " + ".join(parts)
-        code = f"{ex.code}[{code_idx}]"
-        return Ex(
-            code,
-            t.element,
-            store=f"{code} = {{}}",
-            decl=ex.decl,
-            kind="place",
-            extra={
-                "inside": ex.extra.get("inside", True),
-                "rvalue": ex.extra.get("rvalue", False),
-                "ref": f"_ItemRef({ex.code}, {code_idx})",
-            },
-        )
+        return _part_of(ex, f"{ex.code}[{code_idx}]", t.element, f"_ItemRef({ex.code}, {code_idx})")
 
     def field(self, ex: Ex, fld: Any, node: Any) -> Ex:
         if not isinstance(fld, tf.SimpleVariable):
@@ -386,19 +374,8 @@ class ExprGen(OperatorMixin):
             m2 = self.pc.struct_member(t, name)
             if m2 is None:
                 raise self.err(node, f"{t.name} has no member {name}", "")
-            code = f"{ex.code}.{m2.name}"
-            return Ex(
-                code,
-                m2.type,
-                store=f"{code} = {{}}",
-                decl=ex.decl,
-                kind="place",
-                extra={
-                    "inside": ex.extra.get("inside", True),
-                    "rvalue": ex.extra.get("rvalue", False),
-                    "ref": f"_AttrRef({ex.code}, {m2.name!r})",
-                },
-            )
+            ref = f"_AttrRef({ex.code}, {m2.name!r})"
+            return _part_of(ex, f"{ex.code}.{m2.name}", m2.type, ref)
         if isinstance(t, PouType):
             info = self.pc.pous[t.name.lower()]
             found = info.find_var(name)
@@ -468,3 +445,19 @@ def _is_scalar(t: Any) -> bool:
 
 
 __all__ = ["AnyType", "ExprGen", "FnCtx", "LocalVar", "StringType"]
+
+
+def _part_of(whole: Ex, code: str, t: Any, ref: str) -> Ex:
+    """An element or member of a place: assignable, and inside/rvalue as its whole is."""
+    return Ex(
+        code,
+        t,
+        store=f"{code} = {{}}",
+        decl=whole.decl,
+        kind="place",
+        extra={
+            "inside": whole.extra.get("inside", True),
+            "rvalue": whole.extra.get("rvalue", False),
+            "ref": ref,
+        },
+    )
