@@ -251,6 +251,14 @@ def _need(data: bytes, size: int, what: str) -> None:
         raise PayloadError(f"{what} payload of {len(data)} bytes, needs at least {size}")
 
 
+def _body(data: bytes, start: int, length: int, what: str) -> bytes:
+    """The data after a request's fixed head, which must be exactly the announced length."""
+    body = data[start:]
+    if len(body) != length:
+        raise PayloadError(f"{what} announces {length} bytes, carries {len(body)}")
+    return bytes(body)
+
+
 def decode_request(command: int, data: bytes) -> Request:
     """The request record of a command; ``None`` for commands without a payload (1, 4)."""
     if command in (Command.READ_DEVICE_INFO, Command.READ_STATE):
@@ -261,24 +269,17 @@ def decode_request(command: int, data: bytes) -> Request:
     if command == Command.WRITE:
         _need(data, _IG_IO_LEN.size, "write")
         ig, io, length = _IG_IO_LEN.unpack_from(data)
-        body = data[_IG_IO_LEN.size :]
-        if len(body) != length:
-            raise PayloadError(f"write announces {length} bytes, carries {len(body)}")
-        return WriteRequest(ig, io, bytes(body))
+        return WriteRequest(ig, io, _body(data, _IG_IO_LEN.size, length, "write"))
     if command == Command.READ_WRITE:
         _need(data, _IG_IO_LEN_LEN.size, "read/write")
         ig, io, read_length, write_length = _IG_IO_LEN_LEN.unpack_from(data)
-        body = data[_IG_IO_LEN_LEN.size :]
-        if len(body) != write_length:
-            raise PayloadError(f"read/write announces {write_length} bytes, carries {len(body)}")
-        return ReadWriteRequest(ig, io, read_length, bytes(body))
+        body = _body(data, _IG_IO_LEN_LEN.size, write_length, "read/write")
+        return ReadWriteRequest(ig, io, read_length, body)
     if command == Command.WRITE_CONTROL:
         _need(data, _CONTROL.size, "write control")
         ads_state, device_state, length = _CONTROL.unpack_from(data)
-        body = data[_CONTROL.size :]
-        if len(body) != length:
-            raise PayloadError(f"write control announces {length} bytes, carries {len(body)}")
-        return WriteControlRequest(ads_state, device_state, bytes(body))
+        body = _body(data, _CONTROL.size, length, "write control")
+        return WriteControlRequest(ads_state, device_state, body)
     if command == Command.ADD_NOTIFICATION:
         _need(data, _ADD_NOTE.size, "add notification")
         ig, io, length, mode, max_delay, cycle, _ = _ADD_NOTE.unpack_from(data)
