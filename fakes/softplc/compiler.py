@@ -324,37 +324,8 @@ class ProjectCompiler(ResolveMixin):
         for pu in u.properties:
             loc = pu.location or info.loc
             ptype = self.types.spec(pu.decl.return_type, loc)
-            getter = setter = None
-            if pu.get_body is not None or pu.get_decl is not None:
-                items = self._decl_blocks(
-                    pu.get_decl.declarations if pu.get_decl else [], u.file, u.comments
-                )
-                getter = CallableInfo(
-                    pu.name,
-                    u.file,
-                    loc,
-                    items,
-                    pu.get_body,
-                    ptype,
-                    pyname=f"_pg_{pu.name.lower()}",
-                    owner=info,
-                    kind="get",
-                )
-            if pu.set_body is not None or pu.set_decl is not None:
-                items = self._decl_blocks(
-                    pu.set_decl.declarations if pu.set_decl else [], u.file, u.comments
-                )
-                setter = CallableInfo(
-                    pu.name,
-                    u.file,
-                    loc,
-                    items,
-                    pu.set_body,
-                    None,
-                    pyname=f"_ps_{pu.name.lower()}",
-                    owner=info,
-                    kind="set",
-                )
+            getter = self._property_part(u, info, pu, loc, ptype, "get")
+            setter = self._property_part(u, info, pu, loc, None, "set")
             info.props[pu.name.lower()] = PropInfo(pu.name, ptype, getter, setter, info)
             info.model.properties.append(pu.name)
         for aname, abody, aloc in u.actions:
@@ -369,6 +340,26 @@ class ProjectCompiler(ResolveMixin):
                 owner=info,
                 kind="action",
             )
+
+    def _property_part(
+        self, u: SourceUnit, info: PouInfo, pu: Any, loc: SourceLocation, ret: Any, kind: str
+    ) -> CallableInfo | None:
+        """A property's Get or Set (``kind``) as a callable; None when the property lacks it."""
+        decl, body = getattr(pu, f"{kind}_decl"), getattr(pu, f"{kind}_body")
+        if body is None and decl is None:
+            return None
+        items = self._decl_blocks(decl.declarations if decl else [], u.file, u.comments)
+        return CallableInfo(
+            pu.name,
+            u.file,
+            loc,
+            items,
+            body,
+            ret,
+            pyname=f"_p{kind[0]}_{pu.name.lower()}",
+            owner=info,
+            kind=kind,
+        )
 
     def _link_base(self, info: PouInfo) -> None:
         if info.model is None or not info.model.extends:
