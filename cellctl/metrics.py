@@ -79,16 +79,20 @@ def contact_index(
     return int(hits[0]) if hits.size else None
 
 
+def _elapsed_s(t: npt.NDArray[np.float64], i: int | None, start_s: float | None) -> float | None:
+    """Time of sample ``i`` from ``start_s`` (default: the first sample) [s]; None without one."""
+    if i is None:
+        return None
+    origin = t[0] if start_s is None else start_s
+    return float(t[i] - origin)
+
+
 def contact_time_s(
     t_s: npt.ArrayLike, fz_n: npt.ArrayLike, start_s: float | None = None
 ) -> float | None:
     """Time of first contact, measured from ``start_s`` (default: the first sample) [s]."""
     t, f = _arrays(t_s, fz_n)
-    i = contact_index(t, f, start_s)
-    if i is None:
-        return None
-    origin = t[0] if start_s is None else start_s
-    return float(t[i] - origin)
+    return _elapsed_s(t, contact_index(t, f, start_s), start_s)
 
 
 def peak_force_n(
@@ -120,11 +124,7 @@ def settle_time_s(
 ) -> float | None:
     """Time from ``start_s`` after which the force stays within 1 N of F_d [s], or None."""
     t, f = _arrays(t_s, fz_n)
-    i = settle_index(f, force_desired_n)
-    if i is None:
-        return None
-    origin = t[0] if start_s is None else start_s
-    return float(t[i] - origin)
+    return _elapsed_s(t, settle_index(f, force_desired_n), start_s)
 
 
 def liftoff_count(
