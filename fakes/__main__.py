@@ -2,6 +2,7 @@
 
     python -m fakes serve --config config/sim.yaml [--host H] [--port P] [--net-id N]
                           [--speed realtime|N|max|stepped] [--project PLCPROJ] [--files DIR]
+                          [--route NAME=NETID@HOST]... [--udp-port P|off] [--allow-remote]
     python -m fakes inject --port P [--host H] [--net-id N] COMMAND [ARG]
 
 ``serve`` prints exactly one line, ``listening HOST:PORT net-id NETID``, once it accepts
@@ -11,6 +12,15 @@ serves a soft PLC project alone (no plant, no I/O map). A TwinCAT restart over A
 service of port 10000 stores files under ``--files DIR``. ``inject`` sends one control command
 (drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault AXIS, shift-surface MM, estop,
 clear-faults, step N, stats, state) and prints its JSON answer.
+
+Routes (``--route``, ``ads.routes``) make the target serve the listed clients only, as a TwinCAT
+router does; without any, loopback clients are served. Binding another address than loopback
+needs ``--allow-remote`` and prints a warning. The UDP service (discovery, add-route with the
+credentials of ``CELLCTL_SIM_ROUTE_USER``/``CELLCTL_SIM_ROUTE_PASSWORD``) listens on
+``--udp-port`` (48899; a free port when ``--port 0``); its address is in ``inject stats``.
+
+User errors (a missing or malformed file, a bad option) end in one line on stderr and exit
+status 2; ``--debug`` adds the traceback.
 """
 
 from __future__ import annotations
@@ -20,8 +30,9 @@ import json
 import signal
 import sys
 import threading
+import traceback
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
@@ -44,14 +55,33 @@ INJECT_ARGS: dict[str, str | None] = {
 }
 
 
+class UserError(Exception):
+    """A mistake on the command line or in a file it names: one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (and still exit status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def _options(config: Path | None) -> ServiceOptions:
     """The ``ads:``/``clock:`` sections of the sim.yaml (defaults without one)."""
     if config is None:
         return ServiceOptions()
-    from fakes.config import load_sim
+    from fakes.config import ConfigError, load_sim
 
-    sim = load_sim(config)
-    return ServiceOptions.from_sections(sim.ads, sim.clock, str(config))
+    try:
+        sim = load_sim(config)
+    except OSError as exc:
+        raise UserError(f"cannot read {config}: {exc.strerror or exc}") from exc
+    except ConfigError as exc:
+        raise UserError(str(exc)) from exc
+    try:
+        return ServiceOptions.from_sections(sim.ads, sim.clock, str(config))
+    except OptionsError as exc:
+        raise UserError(str(exc)) from exc
 
 
 def _build_target(args: argparse.Namespace) -> Any:
@@ -65,7 +95,7 @@ def _build_target(args: argparse.Namespace) -> Any:
 
         return RuntimeTarget(load_project(args.project))
     if args.config is None:
-        raise SystemExit("serve needs --config config/sim.yaml (or --project PLCPROJ)")
+        raise UserError("serve needs --config config/sim.yaml (or --project PLCPROJ)")
     from fakes.cell import Cell
 
     return CellTarget(Cell.from_config(args.config))
@@ -99,16 +129,29 @@ def serve(args: argparse.Namespace) -> int:
 
     _log_to_stderr()
     try:
-        options = _options(args.config).override(args.host, args.port, args.net_id, args.speed)
+        options = _options(args.config).override(
+            args.host,
+            args.port,
+            args.net_id,
+            args.speed,
+            udp_port=args.udp_port,
+            routes=args.route,
+            allow_remote=args.allow_remote or None,
+        )
+        options.check_bind()
     except OptionsError as exc:
-        print(f"serve: {exc}", file=sys.stderr)
-        return 2
+        raise UserError(str(exc)) from exc
+    if options.allow_remote:
+        print(
+            f"serve: WARNING: serving {options.host} beyond this machine; "
+            f"{len(options.routes)} route(s) configured",
+            file=sys.stderr,
+        )
     try:
         target = _build_target(args)
     except (OSError, ValueError, PlcLoadError) as exc:
         # Load errors (fakes.softplc, fakes.config) say file:line and what is wrong.
-        print(f"serve: {exc}", file=sys.stderr)
-        return 1
+        raise UserError(str(exc)) from exc
     service = CellService.with_options(
         target,
         options,
@@ -118,6 +161,12 @@ def serve(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    try:
+        service.start()
+    except OSError as exc:
+        service.stop()
+        where = f"{options.host}:{options.port} (or UDP {options.effective_udp_port})"
+        raise UserError(f"cannot listen on {where}: {exc}") from exc
     with service:
         print(service.listening_line(), flush=True)
         while not stop.wait(0.2):
@@ -132,11 +181,24 @@ def inject(args: argparse.Namespace) -> int:
     arguments: dict[str, Any] = {}
     if wanted is not None:
         if args.arg is None:
-            raise SystemExit(f"inject {args.command} needs {wanted.upper()}")
-        arguments[wanted] = float(args.arg) if wanted in ("ms", "mm") else int(args.arg)
+            raise UserError(f"{args.command} needs {wanted.upper()}")
+        try:
+            arguments[wanted] = float(args.arg) if wanted in ("ms", "mm") else int(args.arg)
+        except ValueError as exc:
+            kind = "a number" if wanted in ("ms", "mm") else "an integer"
+            raise UserError(f"{args.command}: {wanted.upper()} must be {kind}") from exc
+    elif args.arg is not None:
+        raise UserError(f"{args.command} takes no argument, got {args.arg!r}")
     net_id = args.net_id or _options(args.config).net_id
     try:
-        with ControlClient(args.host, args.port, net_id) as client:
+        client = ControlClient(args.host, args.port, net_id)
+    except OSError as exc:
+        raise UserError(
+            f"cannot reach a served cell at {args.host}:{args.port} ({exc.strerror or exc}); "
+            "check --port against the serve line 'listening HOST:PORT'"
+        ) from exc
+    try:
+        with client:
             print(json.dumps(client.call(args.command, **arguments)))
     except (ControlError, OSError) as exc:
         print(f"inject {args.command}: {exc}", file=sys.stderr)
@@ -145,9 +207,11 @@ def inject(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m fakes", description=__doc__.split("\n")[0])
-    sub = parser.add_subparsers(dest="action", required=True)
+    parser = _Parser(prog="python -m fakes", description=__doc__.split("\n")[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    sub = parser.add_subparsers(dest="action", required=True, parser_class=_Parser)
     p_serve = sub.add_parser("serve", help="serve the simulated cell over ADS")
+    p_serve.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     p_serve.add_argument("--config", type=Path, help="config/sim.yaml")
     p_serve.add_argument("--project", type=Path, help="serve this .plcproj alone (no plant)")
     p_serve.add_argument(
@@ -159,7 +223,22 @@ def main(argv: list[str] | None = None) -> int:
     p_serve.add_argument(
         "--speed", help="realtime | N | max | stepped (default: clock.speed, else realtime)"
     )
+    p_serve.add_argument(
+        "--route",
+        action="append",
+        metavar="NAME=NETID@HOST",
+        help="serve this client (repeatable); with routes, clients without one are refused",
+    )
+    p_serve.add_argument(
+        "--udp-port", help="discovery/add-route UDP port (48899; 0 a free one; off: none)"
+    )
+    p_serve.add_argument(
+        "--allow-remote",
+        action="store_true",
+        help="allow --host to be a non-loopback address (serves other machines)",
+    )
     p_inject = sub.add_parser("inject", help="send a fault/control command to a served cell")
+    p_inject.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
     p_inject.add_argument("--port", type=int, required=True, help="the served cell's TCP port")
     p_inject.add_argument("--host", default="127.0.0.1")
     p_inject.add_argument("--net-id", help="the served cell's AMS NetId")
@@ -167,7 +246,13 @@ def main(argv: list[str] | None = None) -> int:
     p_inject.add_argument("command", choices=sorted(INJECT_ARGS))
     p_inject.add_argument("arg", nargs="?")
     args = parser.parse_args(argv)
-    return serve(args) if args.action == "serve" else inject(args)
+    try:
+        return serve(args) if args.action == "serve" else inject(args)
+    except UserError as exc:
+        if args.debug:
+            traceback.print_exc()
+        print(f"{args.action}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -16,22 +16,28 @@ from __future__ import annotations
 
 import tempfile
 import threading
-from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Protocol
 
 import structlog
 
-from fakes.ads.clock import PERIOD_NS, CycleClock, parse_speed
-from fakes.ads.codec import parse_net_id
+from fakes.ads.clock import PERIOD_NS, CycleClock
 from fakes.ads.constants import AdsState
 from fakes.ads.control import PORT_CONTROL, ControlPort
+from fakes.ads.notifications import Deferred
+from fakes.ads.options import OptionsError, ServiceOptions
+from fakes.ads.routes import Route, RouteTable
 from fakes.ads.server import DEFAULT_NET_ID, AdsServer
+from fakes.ads.transport import TransportLimits
+from fakes.ads.udp import RouteService
 from fakes.softplc.errors import PlcRuntimeError
 from fakes.softplc.tables import PlcImage
 
 log = structlog.get_logger(__name__)
+
+__all__ = ["CellService", "CellTarget", "OptionsError", "RuntimeTarget", "ServiceOptions"]
 
 DROP_AFTER_ANSWER_S = 0.05  # "drop" closes the sockets just after its own answer went out
 
@@ -44,75 +50,6 @@ PLANT_FAULTS: dict[str, tuple[str, str | None]] = {
     "estop": ("estop", None),
     "clear-faults": ("clear_faults", None),
 }
-
-
-class OptionsError(ValueError):
-    """An invalid ``ads:``/``clock:`` section or command-line option; the message says where."""
-
-
-@dataclass(frozen=True)
-class ServiceOptions:
-    """Where and how fast the service runs: the ``ads:`` and ``clock:`` sections of sim.yaml."""
-
-    host: str = "127.0.0.1"
-    port: int = 0  # 0 picks a free port
-    net_id: str = DEFAULT_NET_ID
-    speed: float | None = 1.0  # x real time; inf = max; None = stepped
-
-    @classmethod
-    def from_sections(
-        cls, ads: Mapping[str, Any], clock: Mapping[str, Any], source: str = "sim.yaml"
-    ) -> ServiceOptions:
-        for section, allowed, values in (
-            ("ads", {"host", "port", "net_id"}, ads),
-            ("clock", {"speed"}, clock),
-        ):
-            unknown = sorted(set(values) - allowed)
-            if unknown:
-                raise OptionsError(
-                    f"{source}: {section}.{unknown[0]}: unknown key; allowed: {sorted(allowed)}"
-                )
-        options = cls()
-        return options.override(
-            host=ads.get("host"),
-            port=ads.get("port"),
-            net_id=ads.get("net_id"),
-            speed=clock.get("speed"),
-            source=source,
-        )
-
-    def override(
-        self,
-        host: object = None,
-        port: object = None,
-        net_id: object = None,
-        speed: object = None,
-        source: str = "command line",
-    ) -> ServiceOptions:
-        """A copy with the given (not None) values checked and applied."""
-        new = self
-        if host is not None:
-            if not isinstance(host, str) or not host:
-                raise OptionsError(f"{source}: ads.host: must be an address, got {host!r}")
-            new = replace(new, host=host)
-        if port is not None:
-            if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
-                raise OptionsError(f"{source}: ads.port: must be 0..65535, got {port!r}")
-            new = replace(new, port=port)
-        if net_id is not None:
-            try:
-                parse_net_id(str(net_id))
-            except ValueError as exc:
-                raise OptionsError(f"{source}: ads.net_id: {exc}") from exc
-            new = replace(new, net_id=str(net_id))
-        if speed is not None:
-            try:
-                new = replace(new, speed=parse_speed(str(speed)))
-            except ValueError as exc:
-                raise OptionsError(
-                    f"{source}: clock.speed: realtime, max, stepped or a factor > 0, got {speed!r}"
-                ) from exc
-        return new
 
 
 def _faults_of(target: object) -> object:
@@ -183,6 +120,9 @@ class CellService:
             speed=options.speed,
             files_root=files_root,
             reload=reload,
+            routes=list(options.routes),
+            udp_port=options.effective_udp_port,
+            allow_remote=options.allow_remote,
         )
 
     def __init__(
@@ -196,6 +136,10 @@ class CellService:
         fault_target: object | None = None,
         files_root: Path | None = None,
         reload: Callable[[], SteppedTarget] | None = None,
+        routes: list[Route] | None = None,
+        udp_port: int | None = None,
+        allow_remote: bool = False,
+        limits: TransportLimits | None = None,
     ) -> None:
         self.target = target
         self.period_ns = period_ns
@@ -205,12 +149,21 @@ class CellService:
             files_root = Path(self._files_tmp.name)
         self.files_root = files_root
         self.server = AdsServer(
-            target.image, net_id=net_id, host=host, port=port, files_root=files_root
+            target.image,
+            net_id=net_id,
+            host=host,
+            port=port,
+            files_root=files_root,
+            limits=limits,
+            routes=RouteTable(routes),
+            allow_remote=allow_remote,
         )
+        self._udp_bind = None if udp_port is None else (host, udp_port)
+        self.udp: RouteService | None = None
         self.server.system.on_transition(self._system_changed)
         self.clock = CycleClock(self._cycle, self.server.lock, speed=speed, period_ns=period_ns)
         self.control = ControlPort()
-        self.server.add_port(PORT_CONTROL, self.control, locked=False)
+        self.server.add_port(PORT_CONTROL, self.control, locked=False, loopback_only=True)
         self._explicit_faults = fault_target
         self._fault_target = fault_target if fault_target is not None else _faults_of(target)
         self._service_cycles = 0
@@ -224,12 +177,19 @@ class CellService:
     # --- lifecycle ------------------------------------------------------------------------
 
     def start(self) -> CellService:
+        if self._udp_bind is not None:
+            host, udp_port = self._udp_bind
+            self.udp = RouteService(host, udp_port, self.server.net_id, self.server.routes)
         self.server.start()
+        if self.udp is not None:
+            self.udp.start()
         self.clock.start()
         return self
 
     def stop(self) -> None:
         self.clock.stop()
+        if self.udp is not None:
+            self.udp.stop()
         if self._reload_thread is not None:
             self._reload_thread.join(30.0)
         self.server.stop()
@@ -252,7 +212,7 @@ class CellService:
 
     # --- the cycle ------------------------------------------------------------------------
 
-    def _cycle(self) -> None:
+    def _cycle(self) -> Deferred | None:
         if self.server.plc_running:
             try:
                 self.target.step(1)
@@ -265,7 +225,7 @@ class CellService:
         self._service_cycles += 1
         # Notification time runs with the service's clock, so subscriptions keep their cadence
         # (and their stamps advance) even while the PLC application is stopped.
-        self.server.after_cycle(self._service_cycles * self.period_ns)
+        return self.server.after_cycle(self._service_cycles * self.period_ns)
 
     def advance(self, cycles: int) -> None:
         """Run ``cycles`` PLC cycles now (stepped mode)."""
@@ -312,6 +272,11 @@ class CellService:
             "transport": asdict(self.server.transport_stats),
             "notifications": asdict(self.server.plc.notifications.stats),
             "connections": self.server.connection_count(),
+            "buffered_input_bytes": self.server.buffered_input_bytes,
+            "handles": self.server.plc.handle_count(),
+            "subscriptions": len(self.server.plc.notifications),
+            "routes": [r.describe() for r in self.server.routes.routes()],
+            "udp": None if self.udp is None else list(self.udp.address),
             "service_cycles": self._service_cycles,
             "reloads": self.reloads,
             "reload_error": self.reload_error,

@@ -11,7 +11,9 @@ Modes (``speed``):
 - stepped (``None``): no thread; tests call ``advance(n)``.
 
 Each cycle runs under ``lock`` (the ADS server's runtime lock). The clock knows nothing of what a
-cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cycle function.
+cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cycle function. A
+cycle may return a callable (the ADS hook's sending of notification frames): the clock runs it
+right after releasing the lock, before the next cycle, so clients are not kept waiting for it.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+
+CycleFunction = Callable[[], Callable[[], None] | None]
 
 PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
 MAX_MODE_YIELD_NS = 500_000  # max speed lets ADS requests in at least every 0.5 ms
@@ -54,7 +58,7 @@ class CycleClock:
 
     def __init__(
         self,
-        cycle: Callable[[], None],
+        cycle: CycleFunction,
         lock: threading.RLock,
         speed: float | None = 1.0,
         period_ns: int = PERIOD_NS,
@@ -81,9 +85,14 @@ class CycleClock:
     def advance(self, cycles: int = 1) -> None:
         """Run ``cycles`` cycles now, in the caller's thread (stepped mode, or tests)."""
         for _ in range(cycles):
-            with self._lock:
-                self._cycle()
-            self.stats.cycles += 1
+            self._run_cycle()
+
+    def _run_cycle(self) -> None:
+        with self._lock:
+            after = self._cycle()
+        if after is not None:
+            after()
+        self.stats.cycles += 1
 
     def start(self) -> None:
         if self.stepped or self._thread is not None:
@@ -114,9 +123,7 @@ class CycleClock:
     def _run_max(self) -> None:
         last_yield_ns = self._now_ns()
         while not self._stop.is_set():
-            with self._lock:
-                self._cycle()
-            self.stats.cycles += 1
+            self._run_cycle()
             now_ns = self._now_ns()
             if now_ns - last_yield_ns > MAX_MODE_YIELD_NS:
                 # Hand the GIL (and so the lock) to waiting ADS threads. Not every cycle: a
@@ -144,9 +151,7 @@ class CycleClock:
                 if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
                     self.stats.skipped_resyncs += 1
                     start_ns, k = now_ns, 0
-            with self._lock:
-                self._cycle()
-            self.stats.cycles += 1
+            self._run_cycle()
             k += 1
             if self._now_ns() > start_ns + k * wall_period_ns:
                 self.stats.overruns += 1

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from fakes.ads import entries, sums
@@ -37,6 +38,7 @@ from fakes.ads.constants import (
     ADSERR_DEVICE_INVALIDOFFSET,
     ADSERR_DEVICE_INVALIDPARM,
     ADSERR_DEVICE_INVALIDSIZE,
+    ADSERR_DEVICE_NOMEMORY,
     ADSERR_DEVICE_SRVNOTSUPP,
     ADSERR_DEVICE_SYMBOLNOTFOUND,
     ADSIGRP_DEVICE_DATA,
@@ -56,10 +58,11 @@ from fakes.ads.constants import (
     ADSIGRP_SYM_VALBYHND,
     ADSIGRP_SYM_VALBYNAME,
     ADSIGRP_SYM_VERSION,
+    MAX_SUM_REQUESTS,
     AdsState,
     Command,
 )
-from fakes.ads.notifications import NotificationManager
+from fakes.ads.notifications import NotificationManager, Source
 from fakes.ads.transport import Connection
 from fakes.softplc.tables import (
     IG_INPUTS,
@@ -82,6 +85,9 @@ READ_ONLY_GROUPS = frozenset(
     }
 )
 PLC_DEVICE_NAME = "Plc30 App"
+MAX_HANDLES_PER_CONNECTION = 4096  # symbol handles one connection may hold (then 0x70A)
+MAX_HANDLES_TOTAL = 32768
+MAX_RESPONSE_BYTES = 8 * 1024 * 1024  # bound on one answer's data (sum read: all its slots)
 TWINCAT_VERSION = (3, 1, 4024)
 
 _U32 = struct.Struct("<I")
@@ -93,6 +99,13 @@ class _Refused(Exception):
         self.code = code
 
 
+def _count(count: int) -> int:
+    """The sub-request count of a sum command, refused (0x70B) beyond TwinCAT's 500."""
+    if count > MAX_SUM_REQUESTS:
+        raise _Refused(ADSERR_DEVICE_INVALIDPARM)
+    return count
+
+
 def _name(data: bytes) -> str:
     """A symbol name from request data: pyads sends a trailing NUL, other clients do not."""
     return data.split(b"\0", 1)[0].decode("latin-1").strip()
@@ -102,6 +115,7 @@ def _name(data: bytes) -> str:
 class _Handle:
     symbol: Symbol
     conn: Connection
+    read: Callable[[], bytes]  # the symbol's bytes (a reader planned once, at creation)
 
 
 @dataclass
@@ -120,16 +134,17 @@ class PlcPort:
         self.port = port
         self.image = image
         self.state = AdsState.RUN
-        self.notifications = NotificationManager(image, server_net_id, port, self._resolve)
+        self.notifications = NotificationManager(server_net_id, port, self._resolve)
         self._handles: dict[int, _Handle] = {}
+        self._handles_per_conn: dict[int, int] = {}
         self._next_handle = itertools.count(0x0300_0001)
         self._tables: _Tables | None = None
         self._loads = 0
+        self._resolving_conn: Connection | None = None
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
         self.image = image
-        self.notifications.set_image(image)
         self.reset_clients()
         self._tables = None
         self._loads += 1
@@ -141,12 +156,52 @@ class PlcPort:
 
     def reset_clients(self) -> None:
         self._handles.clear()
+        self._handles_per_conn.clear()
         self.notifications.clear()
 
     def drop_connection(self, conn: Connection) -> None:
         for handle in [h for h, e in self._handles.items() if e.conn is conn]:
             del self._handles[handle]
+        self._handles_per_conn.pop(conn.id, None)
         self.notifications.drop_connection(conn)
+
+    def handle_count(self, conn: Connection | None = None) -> int:
+        """Symbol handles held by ``conn`` (by every connection when None)."""
+        return len(self._handles) if conn is None else self._handles_per_conn.get(conn.id, 0)
+
+    def _reader(self, ig: int, io: int, length: int) -> Callable[[], bytes]:
+        """A reader of the range planned once (the soft PLC offers one), else a plain read."""
+        make = getattr(self.image, "reader", None)
+        if make is not None:
+            read: Callable[[], bytes] = make(ig, io, length)
+            return read
+        self.image.read_bytes(ig, io, length)  # validates the range now, as a planned reader does
+        image = self.image
+        return lambda: image.read_bytes(ig, io, length)
+
+    def _new_handle(self, conn: Connection, symbol: Symbol) -> int:
+        held = self._handles_per_conn.get(conn.id, 0)
+        if held >= MAX_HANDLES_PER_CONNECTION or len(self._handles) >= MAX_HANDLES_TOTAL:
+            raise _Refused(ADSERR_DEVICE_NOMEMORY)
+        try:
+            read = self._reader(symbol.index_group, symbol.index_offset, symbol.size)
+        except ImageError as exc:
+            raise _Refused(exc.ads_error) from exc
+        handle = next(self._next_handle)
+        self._handles[handle] = _Handle(symbol, conn, read)
+        self._handles_per_conn[conn.id] = held + 1
+        return handle
+
+    def _release_handle(self, conn: Connection, handle: int) -> None:
+        entry = self._handles.get(handle)
+        if entry is None or entry.conn is not conn:
+            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
+        del self._handles[handle]
+        left = self._handles_per_conn.get(conn.id, 1) - 1
+        if left:
+            self._handles_per_conn[conn.id] = left
+        else:
+            self._handles_per_conn.pop(conn.id, None)
 
     @property
     def running(self) -> bool:
@@ -179,26 +234,49 @@ class PlcPort:
             except _Refused as exc:
                 return encode_data_response(exc.code, b"")
         if isinstance(request, AddNotificationRequest):
-            result, handle = self.notifications.add(
-                conn, header.source_net_id, header.source_port, request
-            )
+            result, handle = self._add_notification(conn, header, request)
             return encode_add_notification(result, handle)
         if isinstance(request, DeleteNotificationRequest):
             return encode_result(self.notifications.delete(conn, request.handle))
         return encode_error(command, ADSERR_DEVICE_SRVNOTSUPP)
 
-    def _resolve(self, ig: int, io: int, length: int) -> tuple[int, int]:
-        """Memory address behind a notification's (group, offset); symbol handles resolved."""
+    def _add_notification(
+        self, conn: Connection, header: AmsHeader, request: AddNotificationRequest
+    ) -> tuple[int, int]:
+        self._resolving_conn = conn
+        try:
+            return self.notifications.add(conn, header.source_net_id, header.source_port, request)
+        finally:
+            self._resolving_conn = None
+
+    def _resolve(self, ig: int, io: int, length: int) -> Source:
+        """What a notification on (group, offset) samples; symbol handles resolved to memory.
+
+        Besides memory, TwinCAT's PLC offers notifications on its state (0xF100: ADS state
+        and device state, u16 each) and on the symbol version (0xF008, u8): clients such as
+        ads-client subscribe to both at connect to notice a stop or a new program.
+        """
         if ig == ADSIGRP_SYM_VALBYHND:
             entry = self._handles.get(io)
-            if entry is None:
+            if entry is None or entry.conn is not self._resolving_conn:
                 raise ImageError(ADSERR_DEVICE_SYMBOLNOTFOUND, f"no symbol handle 0x{io:X}")
             if length > entry.symbol.size:
                 raise ImageError(ADSERR_DEVICE_INVALIDSIZE, "longer than the symbol")
-            return entry.symbol.index_group, entry.symbol.index_offset
-        if ig not in MEMORY_GROUPS:
-            raise ImageError(ADSERR_DEVICE_INVALIDGRP, f"no notifications on group 0x{ig:X}")
-        return ig, io
+            ig, io = entry.symbol.index_group, entry.symbol.index_offset
+        if ig in MEMORY_GROUPS:
+            return Source((ig, io, length), self._reader(ig, io, length))
+        if ig == ADSIGRP_DEVICE_DATA:
+            if io not in (0, 2) or io + length > 4:
+                raise ImageError(ADSERR_DEVICE_INVALIDSIZE, "device data is 4 bytes")
+            return Source(("device", io, length), lambda: self._device_data()[io : io + length])
+        if ig == ADSIGRP_SYM_VERSION:
+            if io != 0 or length != 1:
+                raise ImageError(ADSERR_DEVICE_INVALIDSIZE, "the symbol version is one byte")
+            return Source(("symbol-version",), lambda: bytes((self.symbol_version,)))
+        raise ImageError(ADSERR_DEVICE_INVALIDGRP, f"no notifications on group 0x{ig:X}")
+
+    def _device_data(self) -> bytes:
+        return struct.pack("<HH", self.state, 0)
 
     # --- tables ---------------------------------------------------------------------------
 
@@ -223,7 +301,14 @@ class PlcPort:
         if ig in MEMORY_GROUPS:
             return self._image_read(ig, io, length)
         if ig == ADSIGRP_SYM_VALBYHND:
-            return self._read_symbol(self._symbol_by_handle(io), length)
+            entry = self._entry(conn, io)
+            if length >= entry.symbol.size:
+                # A longer buffer gets the symbol's bytes only (pyads reads STRINGs into 1 KiB).
+                try:
+                    return entry.read()
+                except ImageError as exc:
+                    raise _Refused(exc.ads_error) from exc
+            return self._read_symbol(entry.symbol, length)
         if ig == ADSIGRP_SYM_VERSION:
             return self._fit(bytes((self.symbol_version,)), length)
         if ig == ADSIGRP_SYM_UPLOAD:
@@ -241,10 +326,9 @@ class PlcPort:
             return self._fit(info, length)
         if ig == ADSIGRP_DEVICE_DATA:
             # index offset 0: ADS state, 2: device state (u16 each)
-            state = struct.pack("<HH", self.state, 0)
             if io not in (0, 2):
                 raise _Refused(ADSERR_DEVICE_INVALIDOFFSET)
-            return self._fit(state[io : io + 2], length)
+            return self._fit(self._device_data()[io:], length)
         raise _Refused(ADSERR_DEVICE_INVALIDGRP)
 
     @staticmethod
@@ -265,11 +349,12 @@ class PlcPort:
         size = min(length, symbol.size)
         return self._image_read(symbol.index_group, symbol.index_offset, size)
 
-    def _symbol_by_handle(self, handle: int) -> Symbol:
+    def _entry(self, conn: Connection, handle: int) -> _Handle:
+        """A handle of this connection: handles of other connections do not exist for it."""
         entry = self._handles.get(handle)
-        if entry is None:
+        if entry is None or entry.conn is not conn:
             raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
-        return entry.symbol
+        return entry
 
     def _lookup(self, name: str) -> Symbol:
         if not name:
@@ -292,16 +377,15 @@ class PlcPort:
         if ig in MEMORY_GROUPS:
             self._image_write(ig, io, data)
         elif ig == ADSIGRP_SYM_VALBYHND:
-            symbol = self._symbol_by_handle(io)
+            symbol = self._entry(conn, io).symbol
+            # Fewer bytes than the symbol write its first bytes and leave the rest, as TwinCAT
+            # does; more would spill into the next variable and are refused.
             if len(data) > symbol.size:
                 raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
             self._image_write(symbol.index_group, symbol.index_offset, data)
         elif ig == ADSIGRP_SYM_RELEASEHND:
             handle = _U32.unpack_from(data)[0] if len(data) >= 4 else io
-            entry = self._handles.get(handle)
-            if entry is None or entry.conn is not conn:
-                raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
-            del self._handles[handle]
+            self._release_handle(conn, handle)
         elif ig in READ_ONLY_GROUPS:
             raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
         else:
@@ -318,10 +402,9 @@ class PlcPort:
     def _read_write(self, conn: Connection, header: AmsHeader, req: ReadWriteRequest) -> bytes:
         ig, io, read_length, data = req.index_group, req.index_offset, req.read_length, req.data
         if ig == ADSIGRP_SYM_HNDBYNAME:
-            symbol = self._lookup(_name(data))
-            handle = next(self._next_handle)
-            self._handles[handle] = _Handle(symbol, conn)
-            return self._fit(_U32.pack(handle), read_length)
+            if read_length < 4:
+                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+            return _U32.pack(self._new_handle(conn, self._lookup(_name(data))))
         if ig == ADSIGRP_SYM_VALBYNAME:
             return self._read_symbol(self._lookup(_name(data)), read_length)
         if ig == ADSIGRP_SYM_INFOBYNAMEEX:
@@ -337,21 +420,19 @@ class PlcPort:
             if ig == ADSIGRP_SUMUP_READ:
                 return self._sum_read(conn, io, data, read_length)
             if ig == ADSIGRP_SUMUP_WRITE:
-                items = sums.decode_sum_write(data, io)
+                items = sums.decode_sum_write(data, _count(io))
                 codes = [self._write_code(conn, g, o, d) for g, o, d in items]
                 return b"".join(_U32.pack(c) for c in codes)
             if ig == ADSIGRP_SUMUP_READWRITE:
                 return self._sum_read_write(conn, header, io, data)
             if ig == ADSIGRP_SUMUP_ADDDEVNOTE:
                 out = []
-                for note in sums.decode_sum_add_notifications(data, io):
-                    result, handle = self.notifications.add(
-                        conn, header.source_net_id, header.source_port, note
-                    )
+                for note in sums.decode_sum_add_notifications(data, _count(io)):
+                    result, handle = self._add_notification(conn, header, note)
                     out.append(struct.pack("<II", result, handle))
                 return b"".join(out)
             if ig == ADSIGRP_SUMUP_DELDEVNOTE:
-                handles = sums.decode_sum_handles(data, io)
+                handles = sums.decode_sum_handles(data, _count(io))
                 return b"".join(_U32.pack(self.notifications.delete(conn, h)) for h in handles)
         except PayloadError as exc:
             raise _Refused(ADSERR_DEVICE_INVALIDDATA) from exc
@@ -361,7 +442,13 @@ class PlcPort:
         raise _Refused(ADSERR_DEVICE_INVALIDGRP)
 
     def _sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
-        items = sums.decode_sum_read(data, count)
+        items = sums.decode_sum_read(data, _count(count))
+        # Every slot keeps its requested length, so the answer's size is known before any read:
+        # a request for more than the client can take (or than any answer may be) is refused
+        # before a byte of it is allocated.
+        answer_bytes = 4 * len(items) + sum(length for _, _, length in items)
+        if answer_bytes > min(read_length, MAX_RESPONSE_BYTES):
+            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
         codes: list[bytes] = []
         blocks: list[bytes] = []
         for ig, io, length in items:
@@ -370,20 +457,17 @@ class PlcPort:
                 code = 0
             except _Refused as exc:
                 block, code = b"", exc.code
-            # Every slot keeps its requested length so clients can walk the answer.
             codes.append(_U32.pack(code))
             blocks.append(block[:length].ljust(length, b"\0"))
-        answer = b"".join(codes) + b"".join(blocks)
-        if read_length < len(answer):
-            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
-        return answer
+        return b"".join(codes) + b"".join(blocks)
 
     def _sum_read_write(
         self, conn: Connection, header: AmsHeader, count: int, data: bytes
     ) -> bytes:
-        items = sums.decode_sum_read_write(data, count)
+        items = sums.decode_sum_read_write(data, _count(count))
         heads: list[bytes] = []
         blocks: list[bytes] = []
+        total_bytes = 0
         for ig, io, read_length, write_data in items:
             try:
                 block = self._read_write(
@@ -392,6 +476,9 @@ class PlcPort:
                 code = 0
             except _Refused as exc:
                 block, code = b"", exc.code
+            total_bytes += 8 + len(block)
+            if total_bytes > MAX_RESPONSE_BYTES:  # each block is at most one symbol's size
+                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
             heads.append(struct.pack("<II", code, len(block)))
             blocks.append(block)
         return b"".join(heads) + b"".join(blocks)

@@ -1,11 +1,15 @@
 """The fake ADS target: AMS routing over the TCP transport to the PLC and system ports.
 
-Wire: AMS/TCP on the bound host:port (127.0.0.1 and an ephemeral port by default). A request is
-answered only when it is addressed to this target's AMS NetId (otherwise AMS error 0x7, "target
-machine not found") and to a port that exists (otherwise 0x6): port 851 exists while the system
-service (port 10000) is in RUN. Services run under ``lock``, the same re-entrant lock the clock
-holds while it executes a PLC cycle, so ADS reads and writes happen between cycles and
-notifications are sampled at cycle boundaries (``after_cycle``).
+Wire: AMS/TCP on the bound host:port (127.0.0.1 and an ephemeral port by default; another address
+only with ``allow_remote``). A frame is served only when the route table allows its source NetId
+and host (``fakes.ads.routes``: without routes, loopback clients only); otherwise its connection
+is closed, as a TwinCAT router does. A request is answered only when it is addressed to this
+target's AMS NetId (otherwise AMS error 0x7, "target machine not found") and to a port that
+exists (otherwise 0x6): port 851 exists while the system service (port 10000) is in RUN. Ports
+added ``loopback_only`` (the fault-injection control port) exist for loopback clients only.
+Services run under ``lock``, the same re-entrant lock the clock holds while it executes a PLC
+cycle, so ADS reads and writes happen between cycles and notifications are sampled at cycle
+boundaries (``after_cycle``; their frames are sent after the lock is released).
 
 Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
 answer (on the client's own reader thread, never on the clock).
@@ -55,9 +59,17 @@ from fakes.ads.constants import (
     filetime_from_unix_ns,
 )
 from fakes.ads.files import FileService
+from fakes.ads.notifications import Deferred
 from fakes.ads.plc_port import PlcPort
+from fakes.ads.routes import RouteTable, is_loopback
 from fakes.ads.system_port import SystemPort
-from fakes.ads.transport import DEFAULT_QUEUE_BYTES, Connection, TcpServer, TransportStats
+from fakes.ads.transport import (
+    DEFAULT_QUEUE_BYTES,
+    Connection,
+    TcpServer,
+    TransportLimits,
+    TransportStats,
+)
 from fakes.softplc.tables import PlcImage
 
 log = structlog.get_logger(__name__)
@@ -77,6 +89,7 @@ class ServerStats:
     requests: int = 0
     refused_net_id: int = 0
     refused_port: int = 0
+    refused_route: int = 0  # frames from a NetId or host without a route (connection closed)
     bad_payloads: int = 0
     internal_errors: int = 0  # handler exceptions (bugs), answered with ADS 0x700
 
@@ -94,8 +107,16 @@ class AdsServer:
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         queue_bytes: int = DEFAULT_QUEUE_BYTES,
         files_root: Path | None = None,
+        limits: TransportLimits | None = None,
+        routes: RouteTable | None = None,
+        allow_remote: bool = False,
     ) -> None:
+        if not allow_remote and not is_loopback(host):
+            raise ValueError(
+                f"{host} is not a loopback address: serving other machines needs allow_remote"
+            )
         self.net_id = parse_net_id(net_id)
+        self.routes = routes if routes is not None else RouteTable()
         self.lock = lock if lock is not None else threading.RLock()
         self.plc = PlcPort(image, self.net_id, PORT_PLC)
         self.files = FileService(files_root) if files_root is not None else None
@@ -104,8 +125,9 @@ class AdsServer:
         self.answer_delay_s = 0.0
         self.stats = ServerStats()
         self._extra: dict[int, tuple[PortService, bool]] = {}
+        self._loopback_only: set[int] = set()
         self._tcp = TcpServer(
-            host, port, self._on_packet, self._on_close, max_frame_bytes, queue_bytes
+            host, port, self._on_packet, self._on_close, max_frame_bytes, queue_bytes, limits
         )
         self._filetime_base_ns: int | None = None
 
@@ -140,13 +162,22 @@ class AdsServer:
     def transport_stats(self) -> TransportStats:
         return self._tcp.stats
 
+    @property
+    def buffered_input_bytes(self) -> int:
+        return self._tcp.buffered_bytes
+
     def connection_count(self) -> int:
         return len(self._tcp.connections())
 
-    def add_port(self, port: int, service: PortService, locked: bool = True) -> None:
+    def add_port(
+        self, port: int, service: PortService, locked: bool = True, loopback_only: bool = False
+    ) -> None:
         """Serve another AMS port (e.g. the fake-only control port); ``locked`` runs it under
-        the runtime lock."""
+        the runtime lock; a ``loopback_only`` port does not exist for other hosts, and its
+        loopback clients need no route."""
         self._extra[port] = (service, locked)
+        if loopback_only:
+            self._loopback_only.add(port)
 
     # --- cycle hook and faults ------------------------------------------------------------
 
@@ -155,14 +186,17 @@ class AdsServer:
         """True while the PLC task should execute (system in RUN and PLC application in RUN)."""
         return self.system.state == AdsState.RUN and self.plc.running
 
-    def after_cycle(self, plc_time_ns: int) -> None:
-        """Sample notifications at a cycle boundary; the caller holds ``lock``."""
+    def after_cycle(self, plc_time_ns: int) -> Deferred | None:
+        """Sample notifications at a cycle boundary; the caller holds ``lock``.
+
+        Returns the sending of the frames, for the caller to run once it released the lock.
+        """
         if self._filetime_base_ns is None:
             self._filetime_base_ns = time.time_ns() - plc_time_ns
         if self.system.state != AdsState.RUN:
-            return
+            return None
         filetime = filetime_from_unix_ns(self._filetime_base_ns + plc_time_ns)
-        self.plc.notifications.sample(plc_time_ns, filetime)
+        return self.plc.notifications.collect(plc_time_ns, filetime)
 
     def load(self, image: PlcImage) -> None:
         with self.lock:
@@ -185,6 +219,19 @@ class AdsServer:
         if header.state_flags & STATE_FLAG_RESPONSE:
             return None  # answers from clients (none are expected) are not requests
         self.stats.requests += 1
+        if header.target_port in self._loopback_only:
+            if not conn.peer_is_loopback:
+                self.stats.refused_port += 1
+                return encode_packet(header.response(0, ERR_TARGET_PORT_NOT_FOUND), b"")
+        elif not self.routes.allows(header.source_net_id, conn.peer[0], conn.peer_is_loopback):
+            self.stats.refused_route += 1
+            log.info(
+                "ads frame without a route, closing",
+                peer=conn.peer,
+                source_net_id=format_net_id(header.source_net_id),
+            )
+            conn.close()
+            return None
         if self.answer_delay_s > 0:
             time.sleep(self.answer_delay_s)
         if header.target_net_id != self.net_id:

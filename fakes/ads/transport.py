@@ -6,14 +6,23 @@ packets to the packet handler, and a writer that drains a bounded send queue. No
 produces frames ever blocks on a socket: ``Connection.send`` only appends to the queue, and a
 client whose queue overflows (it reads too slowly) is disconnected and counted, so the PLC clock
 that produces notifications never waits for a client.
+
+Careless and hostile clients (``TransportLimits``): a frame must be complete within
+``frame_deadline_s`` of its first byte (a client dribbling a frame is closed); unfinished frames
+of all clients together may buffer ``max_buffered_bytes`` (the client that would exceed it is
+closed); at ``max_connections`` a new client closes the longest-idle one (no complete frame for
+``idle_after_s``, or none yet) so that it always gets in, and is refused only when every
+connection is busy.
 """
 
 from __future__ import annotations
 
 import contextlib
 import itertools
+import select
 import socket
 import threading
+import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,12 +37,39 @@ from fakes.ads.codec import (
     decode_packet,
 )
 from fakes.ads.constants import AMS_TCP_CMD_AMS
+from fakes.ads.routes import is_loopback
 
 log = structlog.get_logger(__name__)
 
 DEFAULT_QUEUE_BYTES = 8 * 1024 * 1024  # per client; a 1 kHz notification stream needs ~100 kB/s
-MAX_CONNECTIONS = 128  # two threads each; further clients are closed at once (and counted)
+MAX_CONNECTIONS = 128  # two threads each
 RECV_CHUNK_BYTES = 256 * 1024
+
+
+@dataclass(frozen=True)
+class TransportLimits:
+    max_connections: int = MAX_CONNECTIONS
+    frame_deadline_s: float = 5.0  # from a frame's first byte to its last
+    max_buffered_bytes: int = 32 * 1024 * 1024  # unfinished input of all clients together
+    idle_after_s: float = 2.0  # no complete frame for this long: may make room for a new client
+
+
+class _InputBudget:
+    """Bytes of unfinished frames buffered by all connections, against one cap."""
+
+    def __init__(self, cap: int) -> None:
+        self.cap = cap
+        self.total = 0
+        self._lock = threading.Lock()
+
+    def change(self, delta: int) -> bool:
+        """Apply ``delta``; False (and nothing applied) when a growth would exceed the cap."""
+        with self._lock:
+            if delta > 0 and self.total + delta > self.cap:
+                return False
+            self.total += delta
+            return True
+
 
 PacketHandler = Callable[["Connection", AmsPacket], bytes | None]
 CloseHandler = Callable[["Connection"], None]
@@ -46,7 +82,11 @@ class TransportStats:
     dropped_slow: int = 0  # clients disconnected because their send queue overflowed
     dropped_malformed: int = 0  # clients disconnected because their byte stream was unparsable
     dropped_injected: int = 0  # clients disconnected by fault injection
-    refused_full: int = 0  # connections closed at accept because MAX_CONNECTIONS were open
+    refused_full: int = 0  # connections closed at accept: the maximum were open, none idle
+    evicted_idle: int = 0  # idle connections closed to make room for a new client
+    dropped_deadline: int = 0  # clients whose frame did not complete within the deadline
+    dropped_buffer: int = 0  # clients whose unfinished input would exceed the buffer cap
+    dropped_refused: int = 0  # clients closed by the packet handler (no route)
 
 
 class Connection:
@@ -63,9 +103,19 @@ class Connection:
         stats: TransportStats,
         max_frame_bytes: int,
         queue_bytes: int,
+        limits: TransportLimits | None = None,
+        budget: _InputBudget | None = None,
     ) -> None:
         self.id = next(self._ids)
         self.peer = peer
+        self.peer_is_loopback = is_loopback(peer[0])
+        self._limits = limits if limits is not None else TransportLimits()
+        if budget is None:
+            budget = _InputBudget(self._limits.max_buffered_bytes)
+        self._budget = budget
+        self._buffered = 0  # this connection's share of the budget
+        self.last_frame_ns = time.monotonic_ns()  # accept time until the first frame
+        self.frames_received = 0
         self._sock = sock
         self._on_packet = on_packet
         self._on_close = on_close
@@ -127,33 +177,80 @@ class Connection:
             if thread.is_alive() and thread is not threading.current_thread():
                 thread.join(timeout_s)
 
+    def idle_ns(self, now_ns: int) -> int:
+        return now_ns - self.last_frame_ns
+
+    def _wait_readable(self, frame_started_ns: int | None) -> bool:
+        """Wait for input; False when an unfinished frame ran past its deadline."""
+        if frame_started_ns is None:
+            return True  # between frames a client may stay silent (it may be evicted)
+        deadline_ns = frame_started_ns + int(self._limits.frame_deadline_s * 1e9)
+        remaining_ms = max(0, (deadline_ns - time.monotonic_ns()) // 1_000_000)
+        poller = select.poll()  # not select(): descriptors above 1023 are fine with poll
+        poller.register(self._sock, select.POLLIN)
+        return bool(poller.poll(remaining_ms))
+
     def _read_loop(self) -> None:
+        frame_started_ns: int | None = None
         try:
             while not self._closed:
                 try:
+                    if not self._wait_readable(frame_started_ns):
+                        self._stats.dropped_deadline += 1
+                        log.info("ads client frame timed out", peer=self.peer, conn=self.id)
+                        break
                     chunk = self._sock.recv(RECV_CHUNK_BYTES)
-                except OSError:
+                except (OSError, ValueError):  # ValueError: poll on a closed socket
                     break
                 if not chunk:
                     break
                 try:
                     frames = self._deframer.feed(chunk)
-                    for tcp_command, body in frames:
-                        if tcp_command != AMS_TCP_CMD_AMS:
-                            continue  # router commands (port connect/close) are not served here
-                        packet = decode_packet(body)
-                        answer = self._on_packet(self, packet)
-                        if answer is not None and not self.send(answer):
-                            return
                 except FrameError as exc:
                     self._stats.dropped_malformed += 1
                     log.info("ads client sent a malformed frame", peer=self.peer, error=str(exc))
                     break
+                pending = self._deframer.pending_bytes
+                if not self._budget.change(pending - self._buffered):
+                    self._stats.dropped_buffer += 1
+                    log.warning("ads input buffers full, disconnecting", peer=self.peer)
+                    break
+                self._buffered = pending
+                if frames:
+                    self.last_frame_ns = time.monotonic_ns()
+                    self.frames_received += len(frames)
+                # A frame's clock starts with its first byte (a chunk may end inside a frame).
+                if not pending:
+                    frame_started_ns = None
+                elif frames or frame_started_ns is None:
+                    frame_started_ns = time.monotonic_ns()
+                if not self._dispatch(frames):
+                    return
         finally:
+            self._budget.change(-self._buffered)
+            self._buffered = 0
             self.close()
             self._writer.join(2.0)
             with contextlib.suppress(OSError):
                 self._sock.close()
+
+    def _dispatch(self, frames: list[tuple[int, bytes]]) -> bool:
+        """Hand complete frames to the packet handler; False when the connection ended."""
+        for tcp_command, body in frames:
+            if tcp_command != AMS_TCP_CMD_AMS:
+                continue  # router commands (port connect/close) are not served here
+            try:
+                packet = decode_packet(body)
+            except FrameError as exc:
+                self._stats.dropped_malformed += 1
+                log.info("ads client sent a malformed frame", peer=self.peer, error=str(exc))
+                return False
+            answer = self._on_packet(self, packet)
+            if self._closed:
+                return False
+            if answer is not None and not self.send(answer):
+                return False
+        return True
 
     def _write_loop(self) -> None:
         while True:
@@ -183,7 +280,10 @@ class TcpServer:
         on_close: CloseHandler,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         queue_bytes: int = DEFAULT_QUEUE_BYTES,
+        limits: TransportLimits | None = None,
     ) -> None:
+        self.limits = limits if limits is not None else TransportLimits()
+        self._budget = _InputBudget(self.limits.max_buffered_bytes)
         self._host = host
         self._port = port
         self._on_packet = on_packet
@@ -242,7 +342,7 @@ class TcpServer:
                 continue
             except OSError:
                 return
-            if len(self.connections()) >= MAX_CONNECTIONS:
+            if len(self.connections()) >= self.limits.max_connections and not self._evict_idle():
                 self.stats.refused_full += 1
                 sock.close()
                 continue
@@ -256,11 +356,33 @@ class TcpServer:
                 self.stats,
                 self._max_frame_bytes,
                 self._queue_bytes,
+                self.limits,
+                self._budget,
             )
             with self._lock:
                 self._connections[conn.id] = conn
             self.stats.accepted += 1
             conn.start()
+
+    @property
+    def buffered_bytes(self) -> int:
+        """Unfinished input buffered by all connections."""
+        return self._budget.total
+
+    def _evict_idle(self) -> bool:
+        """Close the longest-idle connection to make room; False when every one is busy."""
+        now_ns = time.monotonic_ns()
+        idle_ns = int(self.limits.idle_after_s * 1e9)
+        idle = [
+            c for c in self.connections() if c.frames_received == 0 or c.idle_ns(now_ns) >= idle_ns
+        ]
+        if not idle:
+            return False
+        victim = min(idle, key=lambda c: c.last_frame_ns)
+        self.stats.evicted_idle += 1
+        log.info("ads connection evicted (idle)", peer=victim.peer, conn=victim.id)
+        victim.close()
+        return True
 
     def _closed(self, conn: Connection) -> None:
         with self._lock:

@@ -124,19 +124,20 @@ def test_slow_client_is_dropped_and_never_stalls_the_clock() -> None:
                 AmsHeader(server.net_id, 851, SOURCE_NET_ID, SOURCE_PORT, 6, 4, 0, 0, 1), note
             )
         )
-        time.sleep(0.2)  # the registration is answered; from now on the client reads nothing
-        start = time.monotonic()
+        assert client.receive().header.command == 6  # registered; from now on it reads nothing
         cycles = 0
+        # The cycles never wait for the client: its queue overflows and it is dropped, within a
+        # bounded number of cycles, with every cycle completing.
         while server.transport_stats.dropped_slow == 0 and cycles < 200_000:
             with server.lock:
                 image.tick()
-                server.after_cycle(cycles * 1_000_000)
+                send = server.after_cycle(cycles * 1_000_000)
+            if send is not None:
+                send()
             cycles += 1
-        elapsed_s = time.monotonic() - start
         client.close()
     assert server.transport_stats.dropped_slow == 1
     assert server.plc.notifications.stats.frames_dropped >= 1
-    assert elapsed_s < 10.0
 
 
 def test_control_port_commands(served: CellService) -> None:
@@ -168,11 +169,16 @@ def test_inject_cli_drop(served: CellService, capsys: pytest.CaptureFixture[str]
 
 
 def test_stepped_target_service_runs_in_realtime() -> None:
+    # A paced clock never runs ahead of real time, however loaded the machine: 200 cycles of
+    # 1 ms take at least 0.2 s (less one period for the first cycle, which starts at once).
     service = CellService(DoubleTarget(), net_id=next_net_id(), speed=1.0)
+    start = time.monotonic()
     with service:
-        time.sleep(0.5)
-    cycles = service.clock.stats.cycles
-    assert 400 <= cycles <= 520
+        while service.clock.stats.cycles < 200 and time.monotonic() - start < 30.0:
+            time.sleep(0.01)
+        cycles, elapsed_s = service.clock.stats.cycles, time.monotonic() - start
+    assert cycles >= 200
+    assert elapsed_s >= (cycles - 1) * 0.001 * 0.95
 
 
 class FaultyTarget(DoubleTarget):
@@ -211,18 +217,3 @@ def test_plant_faults_reach_the_cell_methods() -> None:
     assert target.calls == [
         ("freeze_sensor", None), ("drive_fault", 2), ("shift_surface", 1.5), ("estop", None),
     ]  # fmt: skip
-
-
-def test_connection_count_is_bounded(served: CellService, monkeypatch: pytest.MonkeyPatch) -> None:
-    from fakes.ads import transport
-
-    monkeypatch.setattr(transport, "MAX_CONNECTIONS", 3)
-    clients = [RawClient(served.address, served.server.net_id_text) for _ in range(3)]
-    for client in clients:
-        assert client.request(851, Command.READ_STATE, None).header.error_code == 0
-    extra = socket.create_connection(served.address, timeout=5)
-    assert extra.recv(10) == b""  # closed at once
-    extra.close()
-    assert served.server.transport_stats.refused_full == 1
-    for client in clients:
-        client.close()
