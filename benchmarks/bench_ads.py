@@ -2,6 +2,13 @@
 
 Run: ``python benchmarks/bench_ads.py [--seconds S]``. Prints one line per figure.
 
+0. Against ``pyads.testserver`` (``--compare``, on by default): the served cell (``python -m
+   fakes serve --speed realtime``, its PLC at 1 kHz) and pyads' test server (AdvancedHandler with
+   50 UDINTs), each in its own process, read by pyads in this one, one after the other in the
+   same run: reads by handle and sum reads of 50 variables per second and their ratio (goals
+   >= 1.5 and >= 1.0); then the PLC's on-time cycles with 10 clients reading as fast as they can
+   (goal >= 99.9 %), and its cycle rate while one connection asks for 10 000 subscriptions.
+
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
 2. Notifications: ``python -m fakes serve --speed N`` in a subprocess serving the fixture ST
@@ -18,11 +25,13 @@ import itertools
 import os
 import re
 import select
+import struct
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pyads
 
@@ -33,6 +42,7 @@ from fakes.serve import CellService  # noqa: E402
 from tests.integration.ads.conftest import DoubleTarget  # noqa: E402
 
 FIXTURE = REPO / "tests" / "integration" / "ads" / "plc_fixture" / "AdsFixture.plcproj"
+QUIET_VARIABLE = "GVL_Ads.nSampleBufferSize"  # set once at start: on-change never fires
 START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s for the cell
 
 
@@ -128,12 +138,207 @@ def bench_notifications(seconds: float, speeds: list[str], target_name: str, run
         print(f"notifications, {target_name} at speed {speed}: {rate:,.0f} samples/s, {lost} lost")
 
 
+_TESTSERVER = """
+import sys, time, pyads
+from pyads.testserver import AdsTestServer, AdvancedHandler, PLCVariable
+handler = AdvancedHandler()
+for i in range(50):
+    handler.add_variable(PLCVariable(f"GVL.v{i}", i, pyads.constants.ADST_UINT32, "UDINT"))
+server = AdsTestServer(handler=handler, ip_address="127.0.0.1", port=0, logging=False)
+server.start()
+print("listening 127.0.0.1:%d" % server.server.getsockname()[1], flush=True)
+sys.stdin.read()
+"""
+
+
+_RATES = """
+import sys, time, pyads
+net_id, port, handle_name, seconds, names = sys.argv[1:]
+plc = pyads.Connection(net_id, 851, "127.0.0.1:" + port)
+plc.open()
+names = names.split(",")
+
+def rate(op):
+    op()
+    count, start = 0, time.perf_counter()
+    while time.perf_counter() - start < float(seconds):
+        op()
+        count += 1
+    return count / (time.perf_counter() - start)
+
+handle = plc.get_handle(handle_name)
+by_handle = rate(lambda: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle))
+by_sum = rate(lambda: plc.read_list_by_name(names))
+print(by_handle, by_sum)
+"""
+
+
+def _rates(
+    net_id: str, port: int, handle_name: str, names: list[str], seconds: float
+) -> list[float]:
+    """(reads by handle/s, sum reads/s) of one pyads client in its own process."""
+    out = subprocess.run(
+        [sys.executable, "-c", _RATES, net_id, str(port), handle_name, str(seconds),
+         ",".join(names)],
+        capture_output=True, text=True, timeout=seconds * 2 + 120, check=True,
+    ).stdout  # fmt: skip
+    return [float(x) for x in out.split()]
+
+
+def bench_compare(seconds: float) -> None:
+    net_id = "5.77.9.1.1.1"
+    proc, port = _serve(TARGETS["cell"][0], "realtime", net_id)
+    try:
+        plc = pyads.Connection(net_id, 851, f"127.0.0.1:{port}")
+        plc.open()
+        names = _cell_names(plc, 50)
+        plc.close()
+        fake_handle, fake_sum = _rates(net_id, port, TARGETS["cell"][1], names, seconds)
+        on_time = _on_time_with_clients(net_id, port, 10, seconds)
+        subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, seconds)
+    finally:
+        proc.terminate()
+        proc.wait(10)
+    ts = subprocess.Popen(
+        [sys.executable, "-c", _TESTSERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL, text=True,
+    )  # fmt: skip
+    assert ts.stdout is not None and ts.stdin is not None
+    try:
+        ts_port = int(ts.stdout.readline().split(":")[1])
+        ref_names = [f"GVL.v{i}" for i in range(50)]
+        ts_handle, ts_sum = _rates("5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, seconds)
+    finally:
+        ts.stdin.close()
+        ts.wait(10)
+    print(f"read by handle: fake {fake_handle:,.0f}/s, pyads.testserver {ts_handle:,.0f}/s, "
+          f"ratio {fake_handle / ts_handle:.2f} (goal >= 1.5)")  # fmt: skip
+    print(f"sum read of 50: fake {fake_sum:,.0f}/s, pyads.testserver {ts_sum:,.0f}/s, "
+          f"ratio {fake_sum / ts_sum:.2f} (goal >= 1.0)")  # fmt: skip
+    print(f"PLC cycles on time with 10 clients reading flat out: {on_time:.3%} (goal >= 99.9 %)")
+    print(f"PLC rate while one client asks for 10 000 subscriptions: {subscribed_hz:,.0f} Hz")
+
+
+def _cell_names(plc: pyads.Connection, count: int) -> list[str]:
+    """``count`` scalar variables of the cell: the members of its status block."""
+    names: list[str] = []
+    for symbol in plc.get_all_symbols():
+        if symbol.symbol_type in ("UDINT", "DINT", "LREAL", "REAL", "BOOL", "UINT", "INT"):
+            names.append(symbol.name)
+    for member in _members(plc, "GVL_Ads.stStatus") + _members(plc, "GVL_Ads.stParams"):
+        if len(names) >= count:
+            break
+        names.append(member)
+    if len(names) < count:
+        raise RuntimeError(f"the cell offers {len(names)} scalar variables, not {count}")
+    return names[:count]
+
+
+def _members(plc: pyads.Connection, name: str) -> list[str]:
+    from fakes.ads.entries import decode_datatype_entry
+
+    type_name = str(plc.get_symbol(name).symbol_type)
+    raw = plc.read_write(
+        0xF011, 0, ctypes.c_ubyte * 65536, type_name, pyads.PLCTYPE_STRING, check_length=False
+    )
+    entry, _ = decode_datatype_entry(bytes(raw))
+    return [f"{name}.{m.name}" for m in entry.sub_items if m.size <= 8 and not m.sub_items]
+
+
+def _control(port: int, net_id: str, cmd: str) -> Any:
+    from fakes.ads.control import ControlClient
+
+    with ControlClient("127.0.0.1", port, net_id) as control:
+        return control.call(cmd)
+
+
+_READER = """
+import sys, time, pyads
+net_id, port, name, seconds = sys.argv[1], sys.argv[2], sys.argv[3], float(sys.argv[4])
+plc = pyads.Connection(net_id, 851, "127.0.0.1:" + port)
+plc.open()
+handle = plc.get_handle(name)
+count, end = 0, time.monotonic() + seconds
+while time.monotonic() < end:
+    plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle)
+    count += 1
+print(count)
+"""
+
+
+def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) -> float:
+    """Share of PLC cycles on time while ``clients`` processes read by handle flat out."""
+    before = _control(port, net_id, "stats")["clock"]
+    readers = [
+        subprocess.Popen(
+            [sys.executable, "-c", _READER, net_id, str(port), TARGETS["cell"][1], str(seconds)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
+        for _ in range(clients)
+    ]
+    reads = sum(int(r.communicate(timeout=seconds + 60)[0] or 0) for r in readers)
+    after = _control(port, net_id, "stats")["clock"]
+    cycles = after["cycles"] - before["cycles"]
+    late = after["overruns"] - before["overruns"]
+    print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together; "
+          f"{cycles} cycles, {late} late)")  # fmt: skip
+    return 1.0 - late / max(cycles, 1)
+
+
+def _rate_with_subscriptions(net_id: str, port: int, requests: int, seconds: float) -> float:
+    """The PLC's cycle rate while one connection holds what it got of ``requests``
+    subscriptions (on-change, on a variable that stays put), asked 500 per sum command."""
+    from fakes.ads.codec import ReadWriteRequest, decode_data_response
+    from fakes.ads.constants import ADSIGRP_SUMUP_ADDDEVNOTE, Command
+    from tests.integration.ads.rawclient import RawClient
+
+    client = RawClient(("127.0.0.1", port), net_id)
+    symbol = _symbol_address(client)
+    accepted = refused = 0
+    for start in range(0, requests, 500):
+        count = min(500, requests - start)
+        # ig, io, length 4, on change (4), max delay 0, cycle time 0
+        note = struct.pack("<IIIIII16s", *symbol, 4, 4, 0, 0, bytes(16))
+        request = ReadWriteRequest(ADSIGRP_SUMUP_ADDDEVNOTE, count, 8 * count, note * count)
+        code, data = decode_data_response(client.request(851, Command.READ_WRITE, request).data)
+        results = (
+            [struct.unpack_from("<I", data, 8 * k)[0] for k in range(count)] if not code else []
+        )
+        accepted += sum(1 for r in results if r == 0)
+        refused += count - sum(1 for r in results if r == 0)
+    before = _control(port, net_id, "stats")["service_cycles"]
+    start_s = time.monotonic()
+    time.sleep(seconds)
+    cycles = _control(port, net_id, "stats")["service_cycles"] - before
+    elapsed_s = time.monotonic() - start_s
+    client.close()
+    print(f"  ({accepted} subscriptions accepted, {refused} refused)")
+    return cycles / elapsed_s
+
+
+def _symbol_address(client: Any) -> tuple[int, int]:
+    """(index group, offset) of ``QUIET_VARIABLE`` from its symbol entry."""
+    from fakes.ads.codec import ReadWriteRequest, decode_data_response
+    from fakes.ads.constants import ADSIGRP_SYM_INFOBYNAMEEX, Command
+    from fakes.ads.entries import decode_symbol_entry
+
+    request = ReadWriteRequest(ADSIGRP_SYM_INFOBYNAMEEX, 0, 4096, QUIET_VARIABLE.encode() + b"\0")
+    _, data = decode_data_response(client.request(851, Command.READ_WRITE, request).data)
+    symbol, _ = decode_symbol_entry(data)
+    return symbol.index_group, symbol.index_offset
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--no-compare", action="store_true", help="skip the pyads.testserver part")
     parser.add_argument("--speeds", default="realtime,5,max")
     parser.add_argument("--targets", default="fixture,cell", help="fixture (small ST) and/or cell")
     args = parser.parse_args()
+    if not args.no_compare:
+        bench_compare(args.seconds)
     bench_round_trips(args.seconds)
     for run, name in enumerate(args.targets.split(","), start=1):
         bench_notifications(args.seconds, args.speeds.split(","), name, run)

@@ -39,6 +39,8 @@ from fakes.ads.server import DEFAULT_NET_ID
 from fakes.serve import CellTarget, OptionsError, ServiceOptions
 from fakes.softplc.errors import PlcLoadError
 
+SWITCH_INTERVAL_S = 0.0002
+
 # command -> name of its single argument (None: takes none)
 INJECT_ARGS: dict[str, str | None] = {
     "drop": None,
@@ -158,6 +160,9 @@ def serve(args: argparse.Namespace) -> int:
         files_root=args.files,
         reload=lambda: _reload_target(args, service.target),
     )
+    # The PLC clock thread must get the interpreter soon after its sleep ends, not after a busy
+    # ADS reader thread's full 5 ms default slice: that lateness would be an overrun.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())

@@ -139,12 +139,9 @@ class CycleClock:
             due_ns = start_ns + k * wall_period_ns
             now_ns = self._now_ns()
             if now_ns < due_ns:
-                # Sleep most of the way, then spin briefly: sleep alone overshoots by ~0.1 ms.
-                remaining_ns = due_ns - now_ns
-                if remaining_ns > 300_000:
-                    self._sleep((remaining_ns - 200_000) / 1e9)
-                while self._now_ns() < due_ns:
-                    self._sleep(0)
+                # One sleep, no spinning: it overshoots by ~0.1 ms, far inside the 1 ms budget,
+                # and a spin would take the interpreter from the ADS threads serving clients.
+                self._sleep((due_ns - now_ns) / 1e9)
             else:
                 lateness_ns = now_ns - due_ns
                 self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)

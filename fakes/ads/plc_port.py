@@ -87,6 +87,7 @@ READ_ONLY_GROUPS = frozenset(
 PLC_DEVICE_NAME = "Plc30 App"
 MAX_HANDLES_PER_CONNECTION = 4096  # symbol handles one connection may hold (then 0x70A)
 MAX_HANDLES_TOTAL = 32768
+MAX_CACHED_READERS = 4096
 MAX_RESPONSE_BYTES = 8 * 1024 * 1024  # bound on one answer's data (sum read: all its slots)
 TWINCAT_VERSION = (3, 1, 4024)
 
@@ -141,10 +142,13 @@ class PlcPort:
         self._tables: _Tables | None = None
         self._loads = 0
         self._resolving_conn: Connection | None = None
+        # Readers planned once per (group, offset, length) that clients read again and again.
+        self._readers: dict[tuple[int, int, int], Callable[[], bytes]] = {}
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
         self.image = image
+        self._readers.clear()
         self.reset_clients()
         self._tables = None
         self._loads += 1
@@ -339,8 +343,14 @@ class PlcPort:
         return data
 
     def _image_read(self, ig: int, io: int, length: int) -> bytes:
+        key = (ig, io, length)
         try:
-            return self.image.read_bytes(ig, io, length)
+            read = self._readers.get(key)
+            if read is None:
+                if len(self._readers) >= MAX_CACHED_READERS:
+                    self._readers.clear()
+                read = self._readers[key] = self._reader(ig, io, length)
+            return read()
         except ImageError as exc:
             raise _Refused(exc.ads_error) from exc
 
@@ -453,12 +463,15 @@ class PlcPort:
         blocks: list[bytes] = []
         for ig, io, length in items:
             try:
-                block = self._read(conn, ReadRequest(ig, io, length))
+                if ig in MEMORY_GROUPS:  # the common case first: plain memory, exact length
+                    block = self._image_read(ig, io, length)
+                else:
+                    block = self._read(conn, ReadRequest(ig, io, length))
                 code = 0
             except _Refused as exc:
                 block, code = b"", exc.code
             codes.append(_U32.pack(code))
-            blocks.append(block[:length].ljust(length, b"\0"))
+            blocks.append(block if len(block) == length else block[:length].ljust(length, b"\0"))
         return b"".join(codes) + b"".join(blocks)
 
     def _sum_read_write(

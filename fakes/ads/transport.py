@@ -126,6 +126,7 @@ class Connection:
         self._queue_limit = queue_bytes
         self._cond = threading.Condition()
         self._closed = False
+        self._writing = False  # a thread is in sendall (the writer, or the reader answering)
         self._reader = threading.Thread(target=self._read_loop, name=f"ads-rx-{self.id}")
         self._writer = threading.Thread(target=self._write_loop, name=f"ads-tx-{self.id}")
         self._reader.daemon = self._writer.daemon = True
@@ -156,6 +157,29 @@ class Connection:
             log.warning("ads client too slow, disconnecting", peer=self.peer, conn=self.id)
             self.close()
             return False
+        return True
+
+    def answer(self, frame: bytes) -> bool:
+        """Send an answer from the reader thread: directly when nothing else is being written
+        (saves a hand-over to the writer thread per request), else queued behind what is."""
+        with self._cond:
+            if self._closed:
+                return False
+            direct = not self._queue and not self._writing
+            if direct:
+                self._writing = True
+        if not direct:
+            return self.send(frame)
+        try:
+            # Blocks only this client's reader when the client does not read its answers.
+            self._sock.sendall(frame)
+        except OSError:
+            self.close()
+            return False
+        with self._cond:
+            self._writing = False
+            if self._queue:
+                self._cond.notify()
         return True
 
     def close(self) -> None:
@@ -248,25 +272,28 @@ class Connection:
             answer = self._on_packet(self, packet)
             if self._closed:
                 return False
-            if answer is not None and not self.send(answer):
+            if answer is not None and not self.answer(answer):
                 return False
         return True
 
     def _write_loop(self) -> None:
         while True:
             with self._cond:
-                while not self._queue and not self._closed:
+                while (not self._queue or self._writing) and not self._closed:
                     self._cond.wait()
                 if self._closed:
                     return
                 batch = b"".join(self._queue)
                 self._queue.clear()
                 self._queued_bytes = 0
+                self._writing = True
             try:
                 self._sock.sendall(batch)
             except OSError:
                 self.close()
                 return
+            with self._cond:
+                self._writing = False
 
 
 class TcpServer:

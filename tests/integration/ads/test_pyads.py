@@ -124,6 +124,13 @@ def test_twincat_state_transitions(served: CellService, plc: pyads.Connection) -
         with pytest.raises(pyads.ADSError) as err:
             plc.read_state()
         assert err.value.err_code == AMS_PORT_NOT_FOUND
+        # From CONFIG neither RUN nor STOP may be asked for: TwinCAT answers "invalid state"
+        # (0x712, not "invalid parameter" 0x70B: the request is well-formed, the state wrong).
+        for illegal in (AdsState.RUN, AdsState.STOP):
+            with pytest.raises(pyads.ADSError) as err:
+                system.write_control(illegal, 0, 0, pyads.PLCTYPE_INT)
+            assert err.value.err_code == 0x712
+        assert system.read_state()[0] == AdsState.CONFIG
         system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
         assert system.read_state()[0] == AdsState.RUN
         assert plc.read_state()[0] == AdsState.RUN
