@@ -68,6 +68,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
+def _one_line(message: str) -> str:
+    """A multi-line message (YAML's, with its caret lines) joined into one line."""
+    parts = [line.strip() for line in message.splitlines()]
+    return "; ".join(p for p in parts if p and set(p) != {"^"})
+
+
 def _options(config: Path | None) -> ServiceOptions:
     """The ``ads:``/``clock:`` sections of the sim.yaml (defaults without one)."""
     if config is None:
@@ -256,7 +262,7 @@ def main(argv: list[str] | None = None) -> int:
     except UserError as exc:
         if args.debug:
             traceback.print_exc()
-        print(f"{args.action}: {exc}", file=sys.stderr)
+        print(f"{args.action}: {_one_line(str(exc))}", file=sys.stderr)
         return 2
 
 

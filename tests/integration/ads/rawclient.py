@@ -21,8 +21,15 @@ SOURCE_PORT = 40001
 
 
 class RawClient:
-    def __init__(self, address: tuple[str, int], net_id: str, timeout_s: float = 5.0) -> None:
-        self.sock = socket.create_connection(address, timeout=timeout_s)
+    def __init__(
+        self,
+        address: tuple[str, int],
+        net_id: str,
+        timeout_s: float = 5.0,
+        source_host: str | None = None,
+    ) -> None:
+        source = None if source_host is None else (source_host, 0)
+        self.sock = socket.create_connection(address, timeout=timeout_s, source_address=source)
         self.target = parse_net_id(net_id)
         self.deframer = StreamDeframer()
         self.invoke_id = 0

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import shutil
 import subprocess
 import time
 from pathlib import Path
+from typing import NoReturn
 
 import pyads
 import pytest
@@ -19,9 +21,14 @@ TSHARK = shutil.which("tshark")
 CAPTURE_START_S = 10.0
 CAPTURE_SETTLE_S = 1.0
 
-pytestmark = pytest.mark.skipif(
-    TSHARK is None, reason="tshark is not installed (apt-get install tshark); CI installs it"
-)
+UNDER_CI = os.environ.get("CI") == "true"
+
+
+def _cannot_run(reason: str) -> NoReturn:
+    """Skip on a developer's machine; under CI a check that cannot run is a failure."""
+    if UNDER_CI:
+        pytest.fail(f"{reason} (CI must run this check)")
+    pytest.skip(reason)
 
 
 def _start_capture(port: int, path: Path) -> subprocess.Popen[bytes]:
@@ -43,7 +50,7 @@ def _start_capture(port: int, path: Path) -> subprocess.Popen[bytes]:
         if not line and proc.poll() is not None:
             break
     proc.kill()
-    pytest.skip(f"cannot capture on loopback here: {seen.decode(errors='replace').strip()}")
+    _cannot_run(f"cannot capture on loopback here: {seen.decode(errors='replace').strip()}")
 
 
 def _session(service: CellService) -> None:
@@ -88,6 +95,8 @@ def _session(service: CellService) -> None:
 
 
 def test_captured_session_has_no_malformed_frames(served: CellService, tmp_path: Path) -> None:
+    if TSHARK is None:
+        _cannot_run("tshark is not installed (apt-get install tshark); .ci/run installs it")
     assert TSHARK is not None
     _, port = served.address
     capture = tmp_path / "ads.pcapng"

@@ -10,18 +10,13 @@ import pyads
 import pytest
 
 from fakes.ads.constants import AdsState
-from fakes.ads.files import (
-    FOPEN_BINARY,
-    FOPEN_ENSURE_DIR,
-    FOPEN_READ,
-    FOPEN_WRITE,
-    PATH_BOOTPRJ,
-    PATH_GENERIC,
-)
 from fakes.serve import CellService
 from tests.integration.ads.conftest import DoubleTarget, connect, next_net_id
 
+# Beckhoff's numbers (system service index groups; FB_FileOpen modes and path roots).
 FOPEN, FCLOSE, FREAD, FWRITE, FDELETE = 120, 121, 122, 123, 131
+FOPEN_READ, FOPEN_WRITE, FOPEN_BINARY, FOPEN_ENSURE_DIR = 0x01, 0x02, 0x10, 0x40
+PATH_GENERIC, PATH_BOOTPRJ = 1, 2
 NOT_FOUND, INVALID_ACCESS, INVALID_PARM = 0x70C, 0x704, 0x70B
 RELOAD_WAIT_S = 5.0
 

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
-import time
 
 import pytest
 
-from fakes.ads.clock import CycleClock, parse_speed
+from fakes.ads.clock import MAX_MODE_YIELD_NS, CycleClock, parse_speed
 
 
 def test_parse_speed() -> None:
@@ -25,8 +25,8 @@ def test_parse_speed() -> None:
 def test_stepped_clock_runs_only_when_advanced() -> None:
     calls: list[int] = []
     clock = CycleClock(lambda: calls.append(1), threading.RLock(), speed=None)
-    clock.start()  # no thread in stepped mode
-    time.sleep(0.05)
+    clock.start()
+    assert clock._thread is None  # no thread in stepped mode: nothing runs by itself
     assert calls == []
     clock.advance(7)
     assert len(calls) == 7 and clock.stats.cycles == 7
@@ -34,13 +34,11 @@ def test_stepped_clock_runs_only_when_advanced() -> None:
 
 
 def test_accelerated_clock_keeps_its_rate() -> None:
-    clock = CycleClock(lambda: None, threading.RLock(), speed=4.0)
-    clock.start()
-    time.sleep(0.5)
-    clock.stop()
-    # 0.5 s at 4 kHz: 2000 cycles; allow for a loaded machine (but above real time's 500) and
-    # never more than the schedule (a free-running loop would run ~100 times as many).
-    assert 1000 <= clock.stats.cycles <= 2100
+    # x4: cycle k starts at k * 0.25 ms of (simulated) time, so cycle 200 starts at 49.75 ms.
+    clock, sim = _run_simulated({}, cycles=200, speed=4.0)
+    assert clock.stats.cycles == 200
+    assert clock.stats.overruns == 0
+    assert 49_750_000 <= sim.now_ns <= 50_000_000
 
 
 class SimulatedTime:
@@ -48,17 +46,19 @@ class SimulatedTime:
 
     def __init__(self) -> None:
         self.now_ns = 0
+        self.sleeps_at_ns: list[int] = []
 
     def monotonic_ns(self) -> int:
         return self.now_ns
 
     def sleep(self, seconds: float) -> None:
+        self.sleeps_at_ns.append(self.now_ns)
         self.now_ns += max(int(seconds * 1e9), 10_000)  # a sleep(0) still takes a moment
 
 
-def _run_simulated(durations_ms: dict[int, float], cycles: int, **kwargs: int) -> tuple[
-    CycleClock, SimulatedTime
-]:  # fmt: skip
+def _run_simulated(
+    durations_ms: dict[int, float], cycles: int, speed: float = 1.0, **kwargs: int
+) -> tuple[CycleClock, SimulatedTime]:
     sim = SimulatedTime()
     count = {"n": 0}
 
@@ -69,7 +69,7 @@ def _run_simulated(durations_ms: dict[int, float], cycles: int, **kwargs: int) -
             clock.stop()
 
     clock = CycleClock(
-        cycle, threading.RLock(), speed=1.0, monotonic_ns=sim.monotonic_ns, sleep=sim.sleep,
+        cycle, threading.RLock(), speed=speed, monotonic_ns=sim.monotonic_ns, sleep=sim.sleep,
         **kwargs,
     )  # fmt: skip
     clock.start()
@@ -97,14 +97,10 @@ def test_falling_far_behind_resynchronises() -> None:
 
 
 def test_max_speed_yields_the_lock() -> None:
-    lock = threading.RLock()
-    clock = CycleClock(lambda: None, lock, speed=math.inf)
-    clock.start()
-    got = 0
-    deadline = time.monotonic() + 0.3
-    while time.monotonic() < deadline:
-        with lock:  # like an ADS request: take the lock, then wait for the next one
-            got += 1
-        time.sleep(0.001)
-    clock.stop()
-    assert got > 50 and clock.stats.cycles > 1000
+    # Cycles of 0.1 ms back to back: the clock hands the interpreter (and the lock) to waiting
+    # ADS threads at least every MAX_MODE_YIELD_NS of its time.
+    clock, sim = _run_simulated({k: 0.1 for k in range(2000)}, cycles=2000, speed=math.inf)
+    assert clock.stats.cycles == 2000
+    gaps = [b - a for a, b in itertools.pairwise(sim.sleeps_at_ns)]
+    assert len(sim.sleeps_at_ns) > 100
+    assert max(gaps) <= MAX_MODE_YIELD_NS + 100_000 + 10_000

@@ -8,23 +8,17 @@ from typing import cast
 
 import pytest
 
-from fakes.ads.files import (
-    FOPEN_APPEND,
-    FOPEN_ENSURE_DIR,
-    FOPEN_PLUS,
-    FOPEN_READ,
-    FOPEN_WRITE,
-    PATH_BOOTDATA,
-    PATH_BOOTPRJ,
-    PATH_GENERIC,
-    SYSTEMSERVICE_FCLOSE,
-    SYSTEMSERVICE_FOPEN,
-    SYSTEMSERVICE_FREAD,
-    SYSTEMSERVICE_FWRITE,
-    FileRefused,
-    FileService,
-)
+from fakes.ads.files import FileRefused, FileService
 from fakes.ads.transport import Connection
+
+# Numbers from Beckhoff's TwinCAT docs (Tc2_System, FB_FileOpen; ADS index groups of the system
+# service), written here rather than imported so a wrong constant in the code cannot hide.
+SYSTEMSERVICE_FOPEN, SYSTEMSERVICE_FCLOSE, SYSTEMSERVICE_FREAD, SYSTEMSERVICE_FWRITE = (
+    120, 121, 122, 123,
+)  # fmt: skip
+FOPEN_READ, FOPEN_WRITE, FOPEN_APPEND, FOPEN_PLUS = 0x01, 0x02, 0x04, 0x08
+FOPEN_ENSURE_DIR = 0x40
+PATH_GENERIC, PATH_BOOTPRJ, PATH_BOOTDATA = 1, 2, 3
 
 
 class Client:
