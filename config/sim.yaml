@@ -6,8 +6,12 @@ scenario: nominal               # scenarios/nominal.yaml
 plc_project: ../plc/CellCtl/CellPlc/CellPlc.plcproj
 io_map: io/cellctl.yaml         # links of the plant to GVL_IO (like TwinCAT's I/O links)
 ads:                            # the ADS server's section (validated by the service)
-  host: 127.0.0.1
+  host: 127.0.0.1               # another address also needs serve --allow-remote
   port: 48898
   net_id: 127.0.0.1.1.1
+  udp_port: 48899               # discovery and add-route (credentials: CELLCTL_SIM_ROUTE_USER
+                                # and CELLCTL_SIM_ROUTE_PASSWORD in the environment); off: none
+  routes: []                    # none: loopback clients only; with routes, only the listed:
+                                #   - {name: engineering-pc, net_id: 192.168.1.20.1.1, host: 192.168.1.20}
 clock:                          # the service's clock (validated by the service)
   speed: realtime               # realtime | N (accelerated) | max

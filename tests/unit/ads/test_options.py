@@ -44,3 +44,40 @@ def test_errors_name_the_key(
 ) -> None:
     with pytest.raises(OptionsError, match=message):
         ServiceOptions.from_sections(ads, clock, "sim.yaml")
+
+
+def test_routes_udp_port_and_remote_binding() -> None:
+    options = ServiceOptions.from_sections(
+        {
+            "port": 48898,
+            "routes": [{"name": "eng", "net_id": "192.168.1.20.1.1", "host": "192.168.1.20"}],
+        },
+        {},
+    )
+    assert [r.describe() for r in options.routes] == [
+        {"name": "eng", "net_id": "192.168.1.20.1.1", "host": "192.168.1.20"}
+    ]
+    assert options.effective_udp_port == 48899  # TwinCAT's UDP port by default
+    # --port 0 (tests, the supervisor's child) takes a free UDP port too, unless one is given.
+    assert options.override(port=0).effective_udp_port == 0
+    assert options.override(port=0, udp_port="48899").effective_udp_port == 48899
+    assert options.override(udp_port="off").effective_udp_port is None
+    more = options.override(routes=["pc2=10.1.2.3.1.1@127.0.0.1"])
+    assert [r.name for r in more.routes] == ["eng", "pc2"]
+    options.override(host="127.0.0.2").check_bind()  # all of 127/8 is loopback
+    with pytest.raises(OptionsError, match="--allow-remote"):
+        options.override(host="0.0.0.0").check_bind()
+    options.override(host="0.0.0.0", allow_remote=True).check_bind()
+
+
+@pytest.mark.parametrize(
+    ("routes", "message"),
+    [
+        ("eng", "ads.routes: must be a list"),
+        ([{"name": "eng", "net_id": "1.2.3.4.1.1"}], r"ads.routes\[0\]: needs exactly the keys"),
+        ([{"name": "eng", "net_id": "1.2.3", "host": "127.0.0.1"}], r"ads.routes\[0\]: route"),
+    ],
+)
+def test_route_errors_name_the_entry(routes: object, message: str) -> None:
+    with pytest.raises(OptionsError, match=message):
+        ServiceOptions.from_sections({"routes": routes}, {}, "sim.yaml")
