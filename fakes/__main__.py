@@ -178,12 +178,14 @@ def serve(args: argparse.Namespace) -> int:
         service.stop()
         where = f"{options.host}:{options.port} (or UDP {options.effective_udp_port})"
         raise UserError(f"cannot listen on {where}: {exc}") from exc
-    with service:
+    try:
         print(service.listening_line(), flush=True)
         while not stop.wait(0.2):
             if service.clock.error is not None:
                 print(f"PLC clock stopped: {service.clock.error!r}", file=sys.stderr)
                 return 1
+    finally:
+        service.stop()
     return 0
 
 

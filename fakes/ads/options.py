@@ -3,7 +3,8 @@
 ``ads:`` keys: ``host`` (bind address; a non-loopback one also needs ``--allow-remote`` on the
 command line, never the file), ``port`` (0 picks a free one), ``net_id``, ``udp_port`` (the
 discovery/add-route service: 48899 by default, 0 a free port, ``off`` none; when ``port`` is 0
-and ``udp_port`` is not given, a free one, so parallel served cells do not collide) and
+and no ``--udp-port`` is given on the command line, a free one, so parallel served cells do not
+collide) and
 ``routes`` (a list of ``{name, net_id, host}``). ``clock:`` has ``speed``. Pure validation: every
 error names the source, the key and what is allowed.
 """
@@ -78,7 +79,7 @@ class ServiceOptions:
         options = cls()
         if ads.get("routes") is not None:
             options = replace(options, routes=_routes(ads["routes"], source))
-        return options.override(
+        options = options.override(
             host=ads.get("host"),
             port=ads.get("port"),
             net_id=ads.get("net_id"),
@@ -86,6 +87,8 @@ class ServiceOptions:
             udp_port=ads.get("udp_port"),
             source=source,
         )
+        # Only a command-line --udp-port survives a --port 0 (which means: free ports only).
+        return replace(options, udp_port_given=False)
 
     def override(
         self,
