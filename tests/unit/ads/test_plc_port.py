@@ -211,3 +211,34 @@ def test_sum_add_and_delete_notifications(port: PlcPort) -> None:
         0,
         struct.pack("<II", 0, 0x714),
     )
+
+
+def test_subscriptions_are_capped_per_connection_and_in_total(port: PlcPort) -> None:
+    port.notifications.max_per_connection, port.notifications.max_total = 2, 3
+    first, second = RecordingConn(), RecordingConn()
+    request = AddNotificationRequest(0x4040, 0, 4, TransMode.SERVERONCHA, 0, 0)
+
+    def add(conn: RecordingConn) -> int:
+        answer = _call(port, conn, Command.ADD_NOTIFICATION, request)
+        return decode_add_notification(answer)[0]
+
+    assert [add(first), add(first), add(first)] == [0, 0, 0x70A]  # 0x70A: no memory
+    assert [add(second), add(second)] == [0, 0x70A]  # the total of 3 is reached
+    port.drop_connection(cast(Connection, first))
+    assert add(second) == 0
+
+
+def test_sampling_work_follows_the_data_that_changed(port: PlcPort) -> None:
+    conn = RecordingConn()
+    stats = port.notifications.stats
+    quiet = AddNotificationRequest(0x4040, 4, 8, TransMode.SERVERONCHA, 0, 0)  # fValue
+    for _ in range(50):
+        _call(port, conn, Command.ADD_NOTIFICATION, quiet)
+    counter = _add(port, conn, TransMode.SERVERONCHA, 0, 0)  # nCounter: changes every tick
+    _run(port, range(1, 3))  # first samples of all 51 go out
+    reads, checks = stats.region_reads, stats.checks
+    _run(port, range(3, 13))
+    assert stats.region_reads - reads == 2 * 10  # two regions read per cycle, not 51
+    assert stats.checks - checks == 10  # only the counter's subscription is looked at
+    last = decode_notification(decode_packet(conn.frames[-1][6:]).data)[-1]
+    assert last.samples == ((counter, struct.pack("<I", 12)),)
