@@ -32,7 +32,7 @@ import sys
 import threading
 import traceback
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, NoReturn, TextIO, cast
 
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
@@ -125,17 +125,26 @@ def _reload_target(args: argparse.Namespace, old: Any) -> Any:
     return _build_target(args)
 
 
+class _CurrentStderr:
+    """Whatever ``sys.stderr`` is when a line is written (not when logging was set up)."""
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+
 def _log_to_stderr() -> None:
     # stdout carries exactly one line, the listening line, which callers parse.
     import structlog
 
-    structlog.configure(logger_factory=structlog.PrintLoggerFactory(sys.stderr))
+    structlog.configure(logger_factory=structlog.PrintLoggerFactory(cast(TextIO, _CurrentStderr())))
 
 
 def serve(args: argparse.Namespace) -> int:
     from fakes.serve import CellService
 
-    _log_to_stderr()
     try:
         options = _options(args.config).override(
             args.host,
@@ -160,6 +169,7 @@ def serve(args: argparse.Namespace) -> int:
     except (OSError, ValueError, PlcLoadError) as exc:
         # Load errors (fakes.softplc, fakes.config) say file:line and what is wrong.
         raise UserError(str(exc)) from exc
+    _log_to_stderr()
     service = CellService.with_options(
         target,
         options,

@@ -23,7 +23,6 @@ from fakes.ads.codec import (
 )
 from fakes.ads.constants import (
     ADSIGRP_SUMUP_READ,
-    STATE_FLAGS_RESPONSE,
     Command,
 )
 from fakes.ads.control import ControlClient, ControlError
@@ -44,7 +43,7 @@ def raw(served: CellService) -> Iterator[RawClient]:
 def test_unknown_net_id_is_refused_with_ams_error_7(raw: RawClient) -> None:
     packet = raw.request(851, Command.READ_STATE, None, target=parse_net_id("1.2.3.4.5.6"))
     assert packet.header.error_code == 0x7
-    assert packet.header.state_flags == STATE_FLAGS_RESPONSE
+    assert packet.header.state_flags == 0x0005  # ADS command | response (spec: state flags)
     assert packet.header.target_net_id == SOURCE_NET_ID
     assert packet.header.target_port == SOURCE_PORT
 

@@ -65,7 +65,7 @@ def test_random_bytes_on_a_fresh_connection(garbage: bytes) -> None:
         sock.sendall(garbage)
     probe = RawClient(SERVICE.address, SERVICE.server.net_id_text)
     try:
-        assert _probe(probe) in (AdsState.RUN, AdsState.CONFIG, AdsState.STOP)
+        assert _probe(probe) in (5, 15, 6)
     finally:
         probe.close()
 
@@ -87,9 +87,9 @@ def test_framed_random_requests_keep_the_stream_alive(
         header = AmsHeader(target, port, b"\x0a\x09\x08\x07\x01\x01", 40001, command, flags,
                            0, 0, 0xABCD)  # fmt: skip
         client.sock.sendall(encode_packet(header, payload))
-        assert _probe(client) in (AdsState.RUN, AdsState.CONFIG, AdsState.STOP)
+        assert _probe(client) in (5, 15, 6)
         _restore(client)
-        assert _probe(client) == AdsState.RUN
+        assert _probe(client) == 5
         assert SERVICE.server.stats.internal_errors == 0
     finally:
         client.close()

@@ -29,7 +29,7 @@ def test_device_info_and_state(plc: pyads.Connection) -> None:
     name, version = plc.read_device_info()
     assert name == "Plc30 App"
     assert (version.version, version.revision, version.build) == (3, 1, 4024)
-    assert plc.read_state() == (AdsState.RUN, 0)
+    assert plc.read_state() == (5, 0)
 
 
 def test_read_write_by_name(plc: pyads.Connection) -> None:
@@ -117,10 +117,10 @@ def test_symbol_upload_has_the_real_names(plc: pyads.Connection) -> None:
 def test_twincat_state_transitions(served: CellService, plc: pyads.Connection) -> None:
     system = connect(served, 10000)
     try:
-        assert system.read_state()[0] == AdsState.RUN
+        assert system.read_state()[0] == 5
         handle = plc.get_handle("GVL_Test.nCounter")
         system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
-        assert system.read_state()[0] == AdsState.CONFIG
+        assert system.read_state()[0] == 15
         with pytest.raises(pyads.ADSError) as err:
             plc.read_state()
         assert err.value.err_code == AMS_PORT_NOT_FOUND
@@ -130,10 +130,10 @@ def test_twincat_state_transitions(served: CellService, plc: pyads.Connection) -
             with pytest.raises(pyads.ADSError) as err:
                 system.write_control(illegal, 0, 0, pyads.PLCTYPE_INT)
             assert err.value.err_code == 0x712
-        assert system.read_state()[0] == AdsState.CONFIG
+        assert system.read_state()[0] == 15
         system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
-        assert system.read_state()[0] == AdsState.RUN
-        assert plc.read_state()[0] == AdsState.RUN
+        assert system.read_state()[0] == 5
+        assert plc.read_state()[0] == 5
         # A restart invalidates the handles of the old PLC session.
         with pytest.raises(pyads.ADSError) as err:
             plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle)
@@ -144,7 +144,7 @@ def test_twincat_state_transitions(served: CellService, plc: pyads.Connection) -
 
 def test_plc_stop_halts_the_task(served: CellService, plc: pyads.Connection) -> None:
     plc.write_control(AdsState.STOP, 0, 0, pyads.PLCTYPE_INT)
-    assert plc.read_state()[0] == AdsState.STOP
+    assert plc.read_state()[0] == 6
     served.advance(10)
     assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 0
     plc.write_control(AdsState.RUN, 0, 0, pyads.PLCTYPE_INT)
@@ -230,7 +230,7 @@ def test_notification_cycle_time_honoured(served: CellService, plc: pyads.Connec
 def test_reconnect_after_injected_drop(served: CellService) -> None:
     plc = connect(served)
     plc.set_timeout(DROP_TIMEOUT_MS)  # AdsLib only notices the drop when a request times out
-    assert plc.read_state()[0] == AdsState.RUN
+    assert plc.read_state()[0] == 5
     served.server.drop_connections()
     time.sleep(0.2)
     with pytest.raises(pyads.ADSError):
@@ -238,7 +238,7 @@ def test_reconnect_after_injected_drop(served: CellService) -> None:
     plc.close()
     plc.open()
     try:
-        assert plc.read_state()[0] == AdsState.RUN
+        assert plc.read_state()[0] == 5
         assert served.server.transport_stats.dropped_injected == 1
     finally:
         plc.close()

@@ -109,9 +109,9 @@ def test_restart_reloads_the_program(tmp_path: Path) -> None:
             system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
             system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
             deadline = time.monotonic() + RELOAD_WAIT_S
-            while system.read_state()[0] != AdsState.RUN and time.monotonic() < deadline:
+            while system.read_state()[0] != 5 and time.monotonic() < deadline:
                 time.sleep(0.01)
-            assert system.read_state()[0] == AdsState.RUN
+            assert system.read_state()[0] == 5
             assert len(loads) == 1 and service.target is loads[0]
             assert plc.read(0xF008, 0, pyads.PLCTYPE_BYTE) == (version + 1) & 0xFF
             # The new program starts from its initial values.
@@ -139,7 +139,7 @@ def test_failed_reload_stays_in_config(tmp_path: Path) -> None:
             deadline = time.monotonic() + RELOAD_WAIT_S
             while service.reload_error is None and time.monotonic() < deadline:
                 time.sleep(0.01)
-            assert system.read_state()[0] == AdsState.CONFIG
+            assert system.read_state()[0] == 15
             assert service.stats()["reload_error"] == "MAIN.TcPOU:3: syntax error"
         finally:
             system.close()
@@ -162,7 +162,7 @@ def test_plc_exception_stops_the_plc_not_the_service() -> None:
         plc = connect(service)
         try:
             service.advance(10)
-            assert plc.read_state()[0] == AdsState.STOP
+            assert plc.read_state()[0] == 6
             assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 5
             assert service.stats()["plc_error"] == "array index 11 outside [0..10]"
             plc.write_control(AdsState.RUN, 0, 0, pyads.PLCTYPE_INT)

@@ -33,7 +33,7 @@ from fakes.ads.codec import (
     format_net_id,
     parse_net_id,
 )
-from fakes.ads.constants import STATE_FLAGS_REQUEST, STATE_FLAGS_RESPONSE, Command
+from fakes.ads.constants import STATE_FLAGS_REQUEST, Command
 from fakes.ads.stream import Stamp, decode_notification, encode_notification
 
 HEADER = AmsHeader(
@@ -68,7 +68,7 @@ def test_response_header_swaps_addresses() -> None:
     assert response.target_net_id == HEADER.source_net_id
     assert response.target_port == HEADER.source_port
     assert response.source_port == 851
-    assert response.state_flags == STATE_FLAGS_RESPONSE
+    assert response.state_flags == 0x0005  # ADS command | response (spec: state flags)
     assert (response.error_code, response.invoke_id) == (7, HEADER.invoke_id)
 
 

@@ -8,7 +8,6 @@ import pytest
 
 from fakes.ads import entries, sums
 from fakes.ads.codec import AddNotificationRequest, PayloadError
-from fakes.ads.constants import ADSSYMBOLFLAG_ATTRIBUTES
 from tests.unit.ads.double import ARRAY, E_MODE, STATUS, SYMBOLS
 
 
@@ -29,7 +28,7 @@ def test_symbol_entries_round_trip_with_attributes() -> None:
     assert [s.name for s in decoded] == [s.name for s in SYMBOLS]
     linked = decoded[6]
     assert linked.attributes == {"TcLinkTo": "x"}
-    assert linked.flags & ADSSYMBOLFLAG_ATTRIBUTES
+    assert linked.flags & 0x1000  # ADSSYMBOLFLAG_ATTRIBUTES
     with pytest.raises(PayloadError):
         entries.decode_symbol_table(table[:-4], len(SYMBOLS))
 
