@@ -18,7 +18,9 @@ right after releasing the lock, before the next cycle, so clients are not kept w
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -43,6 +45,21 @@ def parse_speed(text: str) -> float | None:
     if not speed > 0:
         raise ValueError(f"speed must be positive, got {text!r}")
     return speed
+
+
+def _raise_thread_priority() -> None:
+    """Ask the OS to favour the calling (clock) thread by 10 nice steps, as a PLC task is
+    favoured over ADS.
+
+    Linux takes a thread id for PRIO_PROCESS; lowering the nice value needs privileges, so a
+    refusal leaves the thread as it is (the clock still works, only less on time under load).
+    """
+    if not hasattr(os, "setpriority"):
+        return
+    tid = threading.get_native_id()
+    with contextlib.suppress(OSError):
+        # Relative to the process: a served cell started under ``nice`` stays below others.
+        os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - 10))
 
 
 @dataclass
@@ -110,6 +127,7 @@ class CycleClock:
             self._thread = None
 
     def _run(self) -> None:
+        _raise_thread_priority()
         try:
             if self.speed == math.inf:
                 self._run_max()
