@@ -8,6 +8,8 @@ Run: ``python benchmarks/bench_ads.py [--seconds S]``. Prints one line per figur
    same run: reads by handle and sum reads of 50 variables per second and their ratio (goals
    >= 1.5 and >= 1.0); then the PLC's on-time cycles with 10 clients reading as fast as they can
    (goal >= 99.9 %), and its cycle rate while one connection asks for 10 000 subscriptions.
+   Also the servers' CPU time per request (beyond the fake's idle PLC work), which a loaded
+   machine disturbs less than the rates.
 
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
@@ -152,34 +154,46 @@ sys.stdin.read()
 
 
 _RATES = """
-import sys, time, pyads
-net_id, port, handle_name, seconds, names = sys.argv[1:]
+import os, sys, time, pyads
+net_id, port, handle_name, seconds, names, server_pid = sys.argv[1:]
 plc = pyads.Connection(net_id, 851, "127.0.0.1:" + port)
 plc.open()
 names = names.split(",")
+tick_s = 1 / os.sysconf("SC_CLK_TCK")
+
+def server_cpu_s():
+    with open(f"/proc/{server_pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) * tick_s  # utime + stime
 
 def rate(op):
     op()
-    count, start = 0, time.perf_counter()
+    count, start, cpu = 0, time.perf_counter(), server_cpu_s()
     while time.perf_counter() - start < float(seconds):
         op()
         count += 1
-    return count / (time.perf_counter() - start)
+    elapsed = time.perf_counter() - start
+    return count / elapsed, (server_cpu_s() - cpu) / elapsed
 
+cpu0, t0 = server_cpu_s(), time.perf_counter()
+time.sleep(1.0)
+idle = (server_cpu_s() - cpu0) / (time.perf_counter() - t0)  # the server's own work (the PLC)
 handle = plc.get_handle(handle_name)
-by_handle = rate(lambda: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle))
-by_sum = rate(lambda: plc.read_list_by_name(names))
-print(by_handle, by_sum)
+by_handle, load_handle = rate(lambda: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle))
+by_sum, load_sum = rate(lambda: plc.read_list_by_name(names))
+# server CPU per request beyond its idle work, in microseconds
+print(by_handle, by_sum, 1e6 * (load_handle - idle) / by_handle, 1e6 * (load_sum - idle) / by_sum)
 """
 
 
 def _rates(
-    net_id: str, port: int, handle_name: str, names: list[str], seconds: float
+    net_id: str, port: int, handle_name: str, names: list[str], seconds: float, server_pid: int
 ) -> list[float]:
-    """(reads by handle/s, sum reads/s) of one pyads client in its own process."""
+    """Reads by handle/s, sum reads/s of one pyads client in its own process, and the server's
+    CPU time per request of each kind (us, beyond what it spends idle)."""
     out = subprocess.run(
         [sys.executable, "-c", _RATES, net_id, str(port), handle_name, str(seconds),
-         ",".join(names)],
+         ",".join(names), str(server_pid)],
         capture_output=True, text=True, timeout=seconds * 2 + 120, check=True,
     ).stdout  # fmt: skip
     return [float(x) for x in out.split()]
@@ -193,7 +207,9 @@ def bench_compare(seconds: float) -> None:
         plc.open()
         names = _cell_names(plc, 50)
         plc.close()
-        fake_handle, fake_sum = _rates(net_id, port, TARGETS["cell"][1], names, seconds)
+        fake_handle, fake_sum, fake_cpu_handle, fake_cpu_sum = _rates(
+            net_id, port, TARGETS["cell"][1], names, seconds, proc.pid
+        )
         on_time = _on_time_with_clients(net_id, port, 10, seconds)
         subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, seconds)
     finally:
@@ -207,7 +223,9 @@ def bench_compare(seconds: float) -> None:
     try:
         ts_port = int(ts.stdout.readline().split(":")[1])
         ref_names = [f"GVL.v{i}" for i in range(50)]
-        ts_handle, ts_sum = _rates("5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, seconds)
+        ts_handle, ts_sum, ts_cpu_handle, ts_cpu_sum = _rates(
+            "5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, seconds, ts.pid
+        )
     finally:
         ts.stdin.close()
         ts.wait(10)
@@ -215,6 +233,9 @@ def bench_compare(seconds: float) -> None:
           f"ratio {fake_handle / ts_handle:.2f} (goal >= 1.5)")  # fmt: skip
     print(f"sum read of 50: fake {fake_sum:,.0f}/s, pyads.testserver {ts_sum:,.0f}/s, "
           f"ratio {fake_sum / ts_sum:.2f} (goal >= 1.0)")  # fmt: skip
+    print(f"server CPU per read by handle: fake {fake_cpu_handle:.0f} us, "
+          f"pyads.testserver {ts_cpu_handle:.0f} us; per sum read of 50: fake "
+          f"{fake_cpu_sum:.0f} us, pyads.testserver {ts_cpu_sum:.0f} us")  # fmt: skip
     print(f"PLC cycles on time with 10 clients reading flat out: {on_time:.3%} (goal >= 99.9 %)")
     print(f"PLC rate while one client asks for 10 000 subscriptions: {subscribed_hz:,.0f} Hz")
 

@@ -88,10 +88,12 @@ PLC_DEVICE_NAME = "Plc30 App"
 MAX_HANDLES_PER_CONNECTION = 4096  # symbol handles one connection may hold (then 0x70A)
 MAX_HANDLES_TOTAL = 32768
 MAX_CACHED_READERS = 4096
+MAX_SUM_PLANS = 256
 MAX_RESPONSE_BYTES = 8 * 1024 * 1024  # bound on one answer's data (sum read: all its slots)
 TWINCAT_VERSION = (3, 1, 4024)
 
 _U32 = struct.Struct("<I")
+_ZERO = _U32.pack(0)
 
 
 class _Refused(Exception):
@@ -119,6 +121,13 @@ class _Handle:
     read: Callable[[], bytes]  # the symbol's bytes (a reader planned once, at creation)
 
 
+@dataclass(frozen=True)
+class _SumPlan:
+    codes: bytes  # every sub-result 0
+    readers: tuple[Callable[[], bytes], ...]  # one per sub-read, exactly its length
+    answer_bytes: int
+
+
 @dataclass
 class _Tables:
     version: int
@@ -144,11 +153,13 @@ class PlcPort:
         self._resolving_conn: Connection | None = None
         # Readers planned once per (group, offset, length) that clients read again and again.
         self._readers: dict[tuple[int, int, int], Callable[[], bytes]] = {}
+        self._sum_plans: dict[tuple[int, bytes], _SumPlan] = {}
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
         self.image = image
         self._readers.clear()
+        self._sum_plans.clear()
         self.reset_clients()
         self._tables = None
         self._loads += 1
@@ -452,6 +463,14 @@ class PlcPort:
         raise _Refused(ADSERR_DEVICE_INVALIDGRP)
 
     def _sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
+        # Clients poll the same list again and again: a list of plain memory reads that all
+        # succeeded is kept as its readers, so the next identical request only reads.
+        plan = self._sum_plans.get((count, data))
+        if plan is not None and plan.answer_bytes <= read_length:
+            try:
+                return plan.codes + b"".join(read() for read in plan.readers)
+            except ImageError:
+                self._sum_plans.clear()
         items = sums.decode_sum_read(data, _count(count))
         # Every slot keeps its requested length, so the answer's size is known before any read:
         # a request for more than the client can take (or than any answer may be) is refused
@@ -472,7 +491,27 @@ class PlcPort:
                 block, code = b"", exc.code
             codes.append(_U32.pack(code))
             blocks.append(block if len(block) == length else block[:length].ljust(length, b"\0"))
+        self._remember_sum_plan(count, data, items, codes, answer_bytes)
         return b"".join(codes) + b"".join(blocks)
+
+    def _remember_sum_plan(
+        self,
+        count: int,
+        data: bytes,
+        items: list[tuple[int, int, int]],
+        codes: list[bytes],
+        answer_bytes: int,
+    ) -> None:
+        if any(code != _ZERO for code in codes) or any(
+            ig not in MEMORY_GROUPS for ig, _, _ in items
+        ):
+            return
+        if len(self._sum_plans) >= MAX_SUM_PLANS:
+            self._sum_plans.clear()
+        found = [self._readers.get(key) for key in items]
+        readers = tuple(read for read in found if read is not None)
+        if len(readers) == len(items):  # none fell out of the reader cache meanwhile
+            self._sum_plans[(count, data)] = _SumPlan(b"".join(codes), readers, answer_bytes)
 
     def _sum_read_write(
         self, conn: Connection, header: AmsHeader, count: int, data: bytes

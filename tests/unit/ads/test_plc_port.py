@@ -242,3 +242,17 @@ def test_sampling_work_follows_the_data_that_changed(port: PlcPort) -> None:
     assert stats.checks - checks == 10  # only the counter's subscription is looked at
     last = decode_notification(decode_packet(conn.frames[-1][6:]).data)[-1]
     assert last.samples == ((counter, struct.pack("<I", 12)),)
+
+
+def test_a_repeated_sum_read_sees_new_values(port: PlcPort) -> None:
+    conn = RecordingConn()
+    items = [(0x4040, 0, 4), (0x4040, 4, 8)]  # nCounter, fValue
+    request = sums.encode_sum_read(items)
+    for k in range(1, 4):
+        port.image.write_bytes(0x4040, 0, struct.pack("<I", k))
+        port.image.write_bytes(0x4040, 4, struct.pack("<d", k / 2))
+        code, data = _rw(port, conn, 0xF080, 2, 8 + 12, request)
+        assert code == 0
+        assert data == struct.pack("<II", 0, 0) + struct.pack("<Id", k, k / 2)
+    # Too small a buffer is refused even for a list it has seen before (0x705: invalid size).
+    assert _rw(port, conn, 0xF080, 2, 19, request) == (0x705, b"")
