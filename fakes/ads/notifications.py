@@ -12,8 +12,9 @@ one cycle (0 included) sends at the end of the same cycle.
 Cost per cycle: subscriptions to the same bytes share one *region*, read once per cycle. When a
 region's bytes did not change, its on-change subscriptions are not looked at, so a thousand
 subscriptions to a quiet variable cost one small read; work grows with the data that changed and
-with the server-cycle subscriptions that are due. Counts are bounded per connection and in total
-(beyond: ADS 0x70A, no memory), so no client can make sampling outgrow the PLC cycle.
+with the server-cycle subscriptions that are due. Counts are bounded per connection and in total,
+and so are the distinct bytes read per cycle (beyond: ADS 0x70A, no memory; one subscription is
+at most 64 KiB, beyond: 0x705), so no client can make sampling outgrow the PLC cycle.
 
 Frames go FROM the server's NetId and the PLC port the subscription was made to, TO the client's
 NetId and port that made it, with exactly the registered length: AdsLib drops anything else.
@@ -46,6 +47,7 @@ MAX_BATCH_BYTES = 64 * 1024  # flush a batch early rather than build huge frames
 MAX_NOTIFICATION_BYTES = 64 * 1024  # a larger registered length is refused (0x705)
 MAX_PER_CONNECTION = 500  # subscriptions one connection may hold (then 0x70A)
 MAX_TOTAL = 2000  # subscriptions all connections together may hold (then 0x70A)
+MAX_SAMPLED_BYTES = 256 * 1024  # distinct bytes sampled per cycle, all regions (then 0x70A)
 _NS_PER_100NS = 100
 
 Deferred = Callable[[], None]
@@ -82,6 +84,7 @@ class Subscription:
 @dataclass(eq=False)
 class _Region:
     read: Callable[[], bytes]
+    length: int
     on_change: dict[int, Subscription] = field(default_factory=dict)
     cyclic: dict[int, Subscription] = field(default_factory=dict)
     last: bytes | None = None
@@ -140,6 +143,7 @@ class NotificationManager:
         self._subs: dict[int, Subscription] = {}
         self._per_conn: dict[int, int] = {}
         self._regions: dict[Hashable, _Region] = {}
+        self._sampled_bytes = 0  # sum of the regions' lengths: what one cycle reads
         self._handles = itertools.count(1)
         self._batches: dict[_BatchKey, _Batch] = {}
         self._last_time_ns: int | None = None
@@ -168,6 +172,10 @@ class NotificationManager:
             source = self._resolve(req.index_group, req.index_offset, req.length)
         except ImageError as exc:
             return exc.ads_error, 0
+        new_region = source.key not in self._regions
+        if new_region and self._sampled_bytes + req.length > MAX_SAMPLED_BYTES:
+            self.stats.refused_full += 1
+            return ADSERR_DEVICE_NOMEMORY, 0
         handle = next(self._handles)
         on_change = req.trans_mode in ON_CHANGE_MODES
         sub = Subscription(
@@ -183,7 +191,10 @@ class NotificationManager:
         )
         self._subs[handle] = sub
         self._per_conn[conn.id] = self._per_conn.get(conn.id, 0) + 1
-        region = self._regions.setdefault(source.key, _Region(source.read))
+        region = self._regions.get(source.key)
+        if region is None:
+            region = self._regions[source.key] = _Region(source.read, req.length)
+            self._sampled_bytes += req.length
         if on_change:
             region.on_change[handle] = sub
             region.stale.add(handle)
@@ -213,6 +224,7 @@ class NotificationManager:
         region.stale.discard(sub.handle)
         if not region.on_change and not region.cyclic:
             del self._regions[sub.source_key]
+            self._sampled_bytes -= region.length
 
     def drop_connection(self, conn: Connection) -> None:
         for sub in [s for s in self._subs.values() if s.conn is conn]:
@@ -224,6 +236,7 @@ class NotificationManager:
         self._subs.clear()
         self._per_conn.clear()
         self._regions.clear()
+        self._sampled_bytes = 0
         self._batches.clear()
 
     # --- sampling ---------------------------------------------------------------------------

@@ -235,11 +235,12 @@ class Connection:
                     log.info("ads client sent a malformed frame", peer=self.peer, error=str(exc))
                     break
                 pending = self._deframer.pending_bytes
-                if not self._budget.change(pending - self._buffered):
-                    self._stats.dropped_buffer += 1
-                    log.warning("ads input buffers full, disconnecting", peer=self.peer)
-                    break
-                self._buffered = pending
+                if pending != self._buffered:  # (whole frames, the usual case, skip the lock)
+                    if not self._budget.change(pending - self._buffered):
+                        self._stats.dropped_buffer += 1
+                        log.warning("ads input buffers full, disconnecting", peer=self.peer)
+                        break
+                    self._buffered = pending
                 if frames:
                     self.last_frame_ns = time.monotonic_ns()
                     self.frames_received += len(frames)

@@ -256,3 +256,19 @@ def test_a_repeated_sum_read_sees_new_values(port: PlcPort) -> None:
         assert data == struct.pack("<II", 0, 0) + struct.pack("<Id", k, k / 2)
     # Too small a buffer is refused even for a list it has seen before (0x705: invalid size).
     assert _rw(port, conn, 0xF080, 2, 19, request) == (0x705, b"")
+
+
+def test_distinct_sampled_bytes_are_capped(port: PlcPort, monkeypatch: pytest.MonkeyPatch) -> None:
+    from fakes.ads import notifications
+
+    monkeypatch.setattr(notifications, "MAX_SAMPLED_BYTES", 12)
+    conn = RecordingConn()
+
+    def add(offset: int, length: int) -> int:
+        request = AddNotificationRequest(0x4040, offset, length, TransMode.SERVERONCHA, 0, 0)
+        return decode_add_notification(_call(port, conn, Command.ADD_NOTIFICATION, request))[0]
+
+    assert add(0, 8) == 0
+    assert add(0, 8) == 0  # the same bytes again cost nothing more
+    assert add(8, 8) == 0x70A  # 16 distinct bytes > 12: no memory
+    assert add(8, 4) == 0
