@@ -9,7 +9,6 @@ request never sees a half-executed cycle.
 
 from __future__ import annotations
 
-import itertools
 import struct
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -38,7 +37,6 @@ from fakes.ads.constants import (
     ADSERR_DEVICE_INVALIDOFFSET,
     ADSERR_DEVICE_INVALIDPARM,
     ADSERR_DEVICE_INVALIDSIZE,
-    ADSERR_DEVICE_NOMEMORY,
     ADSERR_DEVICE_SRVNOTSUPP,
     ADSERR_DEVICE_SYMBOLNOTFOUND,
     ADSIGRP_DEVICE_DATA,
@@ -62,6 +60,7 @@ from fakes.ads.constants import (
     AdsState,
     Command,
 )
+from fakes.ads.handles import HandleEntry, HandleRefused, HandleTable
 from fakes.ads.notifications import NotificationManager, Source
 from fakes.ads.transport import Connection
 from fakes.softplc.tables import (
@@ -85,8 +84,6 @@ READ_ONLY_GROUPS = frozenset(
     }
 )
 PLC_DEVICE_NAME = "Plc30 App"
-MAX_HANDLES_PER_CONNECTION = 4096  # symbol handles one connection may hold (then 0x70A)
-MAX_HANDLES_TOTAL = 32768
 MAX_CACHED_READERS = 4096
 MAX_SUM_PLANS = 256
 MAX_RESPONSE_BYTES = 8 * 1024 * 1024  # bound on one answer's data (sum read: all its slots)
@@ -114,13 +111,6 @@ def _name(data: bytes) -> str:
     return data.split(b"\0", 1)[0].decode("latin-1").strip()
 
 
-@dataclass
-class _Handle:
-    symbol: Symbol
-    conn: Connection
-    read: Callable[[], bytes]  # the symbol's bytes (a reader planned once, at creation)
-
-
 @dataclass(frozen=True)
 class _SumPlan:
     codes: bytes  # every sub-result 0
@@ -145,9 +135,7 @@ class PlcPort:
         self.image = image
         self.state = AdsState.RUN
         self.notifications = NotificationManager(server_net_id, port, self._resolve)
-        self._handles: dict[int, _Handle] = {}
-        self._handles_per_conn: dict[int, int] = {}
-        self._next_handle = itertools.count(0x0300_0001)
+        self._handles = HandleTable()
         self._tables: _Tables | None = None
         self._loads = 0
         self._resolving_conn: Connection | None = None
@@ -171,18 +159,15 @@ class PlcPort:
 
     def reset_clients(self) -> None:
         self._handles.clear()
-        self._handles_per_conn.clear()
         self.notifications.clear()
 
     def drop_connection(self, conn: Connection) -> None:
-        for handle in [h for h, e in self._handles.items() if e.conn is conn]:
-            del self._handles[handle]
-        self._handles_per_conn.pop(conn.id, None)
+        self._handles.drop_connection(conn)
         self.notifications.drop_connection(conn)
 
     def handle_count(self, conn: Connection | None = None) -> int:
         """Symbol handles held by ``conn`` (by every connection when None)."""
-        return len(self._handles) if conn is None else self._handles_per_conn.get(conn.id, 0)
+        return self._handles.count(conn)
 
     def _reader(self, ig: int, io: int, length: int) -> Callable[[], bytes]:
         """A reader of the range planned once (the soft PLC offers one), else a plain read."""
@@ -195,28 +180,13 @@ class PlcPort:
         return lambda: image.read_bytes(ig, io, length)
 
     def _new_handle(self, conn: Connection, symbol: Symbol) -> int:
-        held = self._handles_per_conn.get(conn.id, 0)
-        if held >= MAX_HANDLES_PER_CONNECTION or len(self._handles) >= MAX_HANDLES_TOTAL:
-            raise _Refused(ADSERR_DEVICE_NOMEMORY)
         try:
             read = self._reader(symbol.index_group, symbol.index_offset, symbol.size)
+            return self._handles.new(conn, symbol, read)
         except ImageError as exc:
             raise _Refused(exc.ads_error) from exc
-        handle = next(self._next_handle)
-        self._handles[handle] = _Handle(symbol, conn, read)
-        self._handles_per_conn[conn.id] = held + 1
-        return handle
-
-    def _release_handle(self, conn: Connection, handle: int) -> None:
-        entry = self._handles.get(handle)
-        if entry is None or entry.conn is not conn:
-            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
-        del self._handles[handle]
-        left = self._handles_per_conn.get(conn.id, 1) - 1
-        if left:
-            self._handles_per_conn[conn.id] = left
-        else:
-            self._handles_per_conn.pop(conn.id, None)
+        except HandleRefused as exc:
+            raise _Refused(exc.code) from exc
 
     @property
     def running(self) -> bool:
@@ -272,9 +242,10 @@ class PlcPort:
         ads-client subscribe to both at connect to notice a stop or a new program.
         """
         if ig == ADSIGRP_SYM_VALBYHND:
-            entry = self._handles.get(io)
-            if entry is None or entry.conn is not self._resolving_conn:
-                raise ImageError(ADSERR_DEVICE_SYMBOLNOTFOUND, f"no symbol handle 0x{io:X}")
+            try:
+                entry = self._handles.get(self._resolving_conn, io)
+            except HandleRefused as exc:
+                raise ImageError(exc.code, f"no symbol handle 0x{io:X}") from exc
             if length > entry.symbol.size:
                 raise ImageError(ADSERR_DEVICE_INVALIDSIZE, "longer than the symbol")
             ig, io = entry.symbol.index_group, entry.symbol.index_offset
@@ -370,12 +341,12 @@ class PlcPort:
         size = min(length, symbol.size)
         return self._image_read(symbol.index_group, symbol.index_offset, size)
 
-    def _entry(self, conn: Connection, handle: int) -> _Handle:
+    def _entry(self, conn: Connection, handle: int) -> HandleEntry:
         """A handle of this connection: handles of other connections do not exist for it."""
-        entry = self._handles.get(handle)
-        if entry is None or entry.conn is not conn:
-            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
-        return entry
+        try:
+            return self._handles.get(conn, handle)
+        except HandleRefused as exc:
+            raise _Refused(exc.code) from exc
 
     def _lookup(self, name: str) -> Symbol:
         if not name:
@@ -406,7 +377,10 @@ class PlcPort:
             self._image_write(symbol.index_group, symbol.index_offset, data)
         elif ig == ADSIGRP_SYM_RELEASEHND:
             handle = _U32.unpack_from(data)[0] if len(data) >= 4 else io
-            self._release_handle(conn, handle)
+            try:
+                self._handles.release(conn, handle)
+            except HandleRefused as exc:
+                raise _Refused(exc.code) from exc
         elif ig in READ_ONLY_GROUPS:
             raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
         else:

@@ -2,10 +2,11 @@
 
 Touches TCP sockets only (binds 127.0.0.1 by default). Each client gets one ``Connection`` with
 two threads: a reader that feeds the byte stream through ``StreamDeframer`` and hands complete AMS
-packets to the packet handler, and a writer that drains a bounded send queue. Nothing that
-produces frames ever blocks on a socket: ``Connection.send`` only appends to the queue, and a
-client whose queue overflows (it reads too slowly) is disconnected and counted, so the PLC clock
-that produces notifications never waits for a client.
+packets to the packet handler, and a writer that drains a bounded send queue. The reader sends
+an answer itself when nothing else is being written (``Connection.answer``: one thread hand-over
+less per request); otherwise, and for every notification frame, ``Connection.send`` only appends
+to the queue, and a client whose queue overflows (it reads too slowly) is disconnected and
+counted, so the PLC clock that produces notifications never waits for a client.
 
 Careless and hostile clients (``TransportLimits``): a frame must be complete within
 ``frame_deadline_s`` of its first byte (a client dribbling a frame is closed); unfinished frames

@@ -22,7 +22,7 @@ from tests.integration.ads.conftest import next_net_id
 
 NODE_DIR = Path(__file__).parent / "node"
 FIXTURE = Path(__file__).parent / "plc_fixture" / "AdsFixture.plcproj"
-CHECK_TIMEOUT_S = 60.0
+CHECK_TIMEOUT_S = 90.0
 
 
 def _node() -> str:

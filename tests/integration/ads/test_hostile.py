@@ -125,7 +125,7 @@ def test_a_subscription_longer_than_its_symbol_is_refused(raw: RawClient) -> Non
 def test_handles_are_bounded_per_connection_and_owned_by_it(
     served: CellService, raw: RawClient
 ) -> None:
-    from fakes.ads.plc_port import MAX_HANDLES_PER_CONNECTION
+    from fakes.ads.handles import MAX_HANDLES_PER_CONNECTION
 
     name = b"GVL_Test.nCounter\0"
     head = struct.pack("<IIII", HANDLE_BY_NAME, 0, 4, len(name))

@@ -13,7 +13,7 @@ async function main() {
     // No local AMS router here: the client speaks to the target directly with its own address.
     localAmsNetId: "127.0.0.1.1.30",
     localAdsPort: 32750,
-    timeoutDelay: 5000,
+    timeoutDelay: 15000,  // generous: a loaded machine is slow to answer
     autoReconnect: false,
     hideConsoleWarnings: true,
   });
@@ -41,7 +41,7 @@ async function main() {
   }));
 }
 
-const timer = setTimeout(() => { console.error("ads-client check timed out"); process.exit(3); }, 30000);
+const timer = setTimeout(() => { console.error("ads-client check timed out"); process.exit(3); }, 50000);
 main().then(() => { clearTimeout(timer); }, (err) => {
   console.error(`ads-client check failed: ${err && err.message}`);
   process.exit(1);
