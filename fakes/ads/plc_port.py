@@ -5,6 +5,10 @@ access (handles, value by name, symbol info, symbol version, symbol and data-typ
 commands and device notifications. Every refusal is the ADS code TwinCAT answers with; the image
 raises ``ImageError`` carrying it. The server calls ``handle`` with the runtime lock held, so a
 request never sees a half-executed cycle.
+
+Bounds: a sum command has at most 500 sub-requests (0x70B beyond) and an answer at most
+``MAX_RESPONSE_BYTES`` (0x705); a sum read's size is known from its sub-lengths and checked
+before any read. Handles (``fakes.ads.handles``) and notifications are capped (0x70A).
 """
 
 from __future__ import annotations
