@@ -160,8 +160,8 @@ def serve(args: argparse.Namespace) -> int:
         raise UserError(str(exc)) from exc
     if options.allow_remote:
         print(
-            f"serve: WARNING: serving {options.host} beyond this machine; "
-            f"{len(options.routes)} route(s) configured",
+            f"serve: WARNING: --allow-remote: listening on {options.host}, other machines are "
+            f"served as the routes allow ({len(options.routes)} configured)",
             file=sys.stderr,
         )
     try:

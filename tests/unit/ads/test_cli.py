@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -67,3 +68,21 @@ def test_debug_shows_the_traceback() -> None:
     assert result.returncode == 2
     assert "Traceback" in result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith("serve: ")
+
+
+def test_allow_remote_warns_and_keeps_the_listening_line() -> None:
+    # Bound to loopback all the same (tests never listen beyond it): the flag alone warns.
+    fixture = REPO / "tests" / "integration" / "ads" / "plc_fixture" / "AdsFixture.plcproj"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fakes", "serve", "--project", str(fixture), "--port", "0",
+         "--speed", "stepped", "--allow-remote", "--net-id", "5.3.3.3.1.1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        line = proc.stdout.readline().strip()
+    finally:
+        proc.terminate()
+        _, err = proc.communicate(timeout=60)
+    assert re.fullmatch(r"listening 127\.0\.0\.1:\d+ net-id 5\.3\.3\.3\.1\.1", line), line
+    assert "WARNING: --allow-remote: listening on 127.0.0.1" in err
