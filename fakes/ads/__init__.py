@@ -9,7 +9,7 @@ Layers (sans-I/O codecs first, sockets last):
   frame deadlines, idle eviction, a cap on buffered input.
 - ``routes``: the route table (who is served). ``udp``: discovery and add-route on UDP 48899.
 - ``server``: route checks, routing by AMS NetId and port, the runtime lock, fault hooks.
-- ``plc_port`` (+ ``notifications``, ``handles``): port 851 over a
+- ``plc_port`` (+ ``notifications``, ``handles``, ``plc_sums``): port 851 over a
   ``fakes.softplc.tables.PlcImage``; every size and count a request names is bounded first.
 - ``system_port`` (+ ``files``): port 10000, TwinCAT states and the ADS file service.
 - ``clock``: the PLC task clock. ``control``: fault injection over a fake-only AMS port.

@@ -8,7 +8,8 @@ request never sees a half-executed cycle.
 
 Bounds: a sum command has at most 500 sub-requests (0x70B beyond) and an answer at most
 ``MAX_RESPONSE_BYTES`` (0x705); a sum read's size is known from its sub-lengths and checked
-before any read. Handles (``fakes.ads.handles``) and notifications are capped (0x70A).
+before any read (``fakes.ads.plc_sums``). Handles (``fakes.ads.handles``) and notifications are
+capped (0x70A).
 """
 
 from __future__ import annotations
@@ -17,12 +18,11 @@ import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from fakes.ads import entries, sums
+from fakes.ads import entries
 from fakes.ads.codec import (
     AddNotificationRequest,
     AmsHeader,
     DeleteNotificationRequest,
-    PayloadError,
     ReadRequest,
     ReadWriteRequest,
     Request,
@@ -36,7 +36,6 @@ from fakes.ads.codec import (
     encode_state,
 )
 from fakes.ads.constants import (
-    ADSERR_DEVICE_INVALIDDATA,
     ADSERR_DEVICE_INVALIDGRP,
     ADSERR_DEVICE_INVALIDOFFSET,
     ADSERR_DEVICE_INVALIDPARM,
@@ -44,11 +43,6 @@ from fakes.ads.constants import (
     ADSERR_DEVICE_SRVNOTSUPP,
     ADSERR_DEVICE_SYMBOLNOTFOUND,
     ADSIGRP_DEVICE_DATA,
-    ADSIGRP_SUMUP_ADDDEVNOTE,
-    ADSIGRP_SUMUP_DELDEVNOTE,
-    ADSIGRP_SUMUP_READ,
-    ADSIGRP_SUMUP_READWRITE,
-    ADSIGRP_SUMUP_WRITE,
     ADSIGRP_SYM_DT_INFOBYNAMEEX,
     ADSIGRP_SYM_DT_UPLOAD,
     ADSIGRP_SYM_HNDBYNAME,
@@ -60,23 +54,19 @@ from fakes.ads.constants import (
     ADSIGRP_SYM_VALBYHND,
     ADSIGRP_SYM_VALBYNAME,
     ADSIGRP_SYM_VERSION,
-    MAX_SUM_REQUESTS,
     AdsState,
     Command,
 )
 from fakes.ads.handles import HandleEntry, HandleRefused, HandleTable
 from fakes.ads.notifications import NotificationManager, Source
+from fakes.ads.plc_sums import MEMORY_GROUPS, SUM_GROUPS, Refused, SumCommands
 from fakes.ads.transport import Connection
 from fakes.softplc.tables import (
-    IG_INPUTS,
-    IG_OUTPUTS,
-    IG_PLC_MEMORY,
     ImageError,
     PlcImage,
     Symbol,
 )
 
-MEMORY_GROUPS = frozenset({IG_PLC_MEMORY, IG_INPUTS, IG_OUTPUTS})
 READ_ONLY_GROUPS = frozenset(
     {
         ADSIGRP_SYM_VERSION,
@@ -89,37 +79,14 @@ READ_ONLY_GROUPS = frozenset(
 )
 PLC_DEVICE_NAME = "Plc30 App"
 MAX_CACHED_READERS = 4096
-MAX_SUM_PLANS = 256
-MAX_RESPONSE_BYTES = 8 * 1024 * 1024  # bound on one answer's data (sum read: all its slots)
 TWINCAT_VERSION = (3, 1, 4024)
 
 _U32 = struct.Struct("<I")
-_ZERO = _U32.pack(0)
-
-
-class _Refused(Exception):
-    def __init__(self, code: int) -> None:
-        super().__init__(code)
-        self.code = code
-
-
-def _count(count: int) -> int:
-    """The sub-request count of a sum command, refused (0x70B) beyond TwinCAT's 500."""
-    if count > MAX_SUM_REQUESTS:
-        raise _Refused(ADSERR_DEVICE_INVALIDPARM)
-    return count
 
 
 def _name(data: bytes) -> str:
     """A symbol name from request data: pyads sends a trailing NUL, other clients do not."""
     return data.split(b"\0", 1)[0].decode("latin-1").strip()
-
-
-@dataclass(frozen=True)
-class _SumPlan:
-    codes: bytes  # every sub-result 0
-    readers: tuple[Callable[[], bytes], ...]  # one per sub-read, exactly its length
-    answer_bytes: int
 
 
 @dataclass
@@ -145,13 +112,13 @@ class PlcPort:
         self._resolving_conn: Connection | None = None
         # Readers planned once per (group, offset, length) that clients read again and again.
         self._readers: dict[tuple[int, int, int], Callable[[], bytes]] = {}
-        self._sum_plans: dict[tuple[int, bytes], _SumPlan] = {}
+        self._sums = SumCommands(self)
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
         self.image = image
         self._readers.clear()
-        self._sum_plans.clear()
+        self._sums.clear()
         self.reset_clients()
         self._tables = None
         self._loads += 1
@@ -188,9 +155,9 @@ class PlcPort:
             read = self._reader(symbol.index_group, symbol.index_offset, symbol.size)
             return self._handles.new(conn, symbol, read)
         except ImageError as exc:
-            raise _Refused(exc.ads_error) from exc
+            raise Refused(exc.ads_error) from exc
         except HandleRefused as exc:
-            raise _Refused(exc.code) from exc
+            raise Refused(exc.code) from exc
 
     @property
     def running(self) -> bool:
@@ -211,25 +178,25 @@ class PlcPort:
             return encode_result(ADSERR_DEVICE_INVALIDPARM)
         if isinstance(request, ReadRequest):
             try:
-                return encode_data_response(0, self._read(conn, request))
-            except _Refused as exc:
+                return encode_data_response(0, self.read(conn, request))
+            except Refused as exc:
                 return encode_data_response(exc.code, b"")
         if isinstance(request, WriteRequest):
-            code = self._write_code(conn, request.index_group, request.index_offset, request.data)
+            code = self.write_code(conn, request.index_group, request.index_offset, request.data)
             return encode_result(code)
         if isinstance(request, ReadWriteRequest):
             try:
-                return encode_data_response(0, self._read_write(conn, header, request))
-            except _Refused as exc:
+                return encode_data_response(0, self.read_write(conn, header, request))
+            except Refused as exc:
                 return encode_data_response(exc.code, b"")
         if isinstance(request, AddNotificationRequest):
-            result, handle = self._add_notification(conn, header, request)
+            result, handle = self.add_notification(conn, header, request)
             return encode_add_notification(result, handle)
         if isinstance(request, DeleteNotificationRequest):
             return encode_result(self.notifications.delete(conn, request.handle))
         return encode_error(command, ADSERR_DEVICE_SRVNOTSUPP)
 
-    def _add_notification(
+    def add_notification(
         self, conn: Connection, header: AmsHeader, request: AddNotificationRequest
     ) -> tuple[int, int]:
         self._resolving_conn = conn
@@ -286,10 +253,10 @@ class PlcPort:
 
     # --- read -----------------------------------------------------------------------------
 
-    def _read(self, conn: Connection, req: ReadRequest) -> bytes:
+    def read(self, conn: Connection, req: ReadRequest) -> bytes:
         ig, io, length = req.index_group, req.index_offset, req.length
         if ig in MEMORY_GROUPS:
-            return self._image_read(ig, io, length)
+            return self.memory_read(ig, io, length)
         if ig == ADSIGRP_SYM_VALBYHND:
             entry = self._entry(conn, io)
             if length >= entry.symbol.size:
@@ -297,7 +264,7 @@ class PlcPort:
                 try:
                     return entry.read()
                 except ImageError as exc:
-                    raise _Refused(exc.ads_error) from exc
+                    raise Refused(exc.ads_error) from exc
             return self._read_symbol(entry.symbol, length)
         if ig == ADSIGRP_SYM_VERSION:
             return self._fit(bytes((self.symbol_version,)), length)
@@ -317,18 +284,24 @@ class PlcPort:
         if ig == ADSIGRP_DEVICE_DATA:
             # index offset 0: ADS state, 2: device state (u16 each)
             if io not in (0, 2):
-                raise _Refused(ADSERR_DEVICE_INVALIDOFFSET)
+                raise Refused(ADSERR_DEVICE_INVALIDOFFSET)
             return self._fit(self._device_data()[io:], length)
-        raise _Refused(ADSERR_DEVICE_INVALIDGRP)
+        raise Refused(ADSERR_DEVICE_INVALIDGRP)
 
     @staticmethod
     def _fit(data: bytes, length: int) -> bytes:
         """A record or table: shorter buffers are refused, longer ones get the record only."""
         if length < len(data):
-            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+            raise Refused(ADSERR_DEVICE_INVALIDSIZE)
         return data
 
-    def _image_read(self, ig: int, io: int, length: int) -> bytes:
+    def planned_reader(self, ig: int, io: int, length: int) -> Callable[[], bytes] | None:
+        return self._readers.get((ig, io, length))
+
+    def delete_notification(self, conn: Connection, handle: int) -> int:
+        return self.notifications.delete(conn, handle)
+
+    def memory_read(self, ig: int, io: int, length: int) -> bytes:
         key = (ig, io, length)
         try:
             read = self._readers.get(key)
@@ -338,34 +311,34 @@ class PlcPort:
                 read = self._readers[key] = self._reader(ig, io, length)
             return read()
         except ImageError as exc:
-            raise _Refused(exc.ads_error) from exc
+            raise Refused(exc.ads_error) from exc
 
     def _read_symbol(self, symbol: Symbol, length: int) -> bytes:
         # A longer buffer gets the symbol's bytes only (pyads reads every STRING into 1 KiB).
         size = min(length, symbol.size)
-        return self._image_read(symbol.index_group, symbol.index_offset, size)
+        return self.memory_read(symbol.index_group, symbol.index_offset, size)
 
     def _entry(self, conn: Connection, handle: int) -> HandleEntry:
         """A handle of this connection: handles of other connections do not exist for it."""
         try:
             return self._handles.get(conn, handle)
         except HandleRefused as exc:
-            raise _Refused(exc.code) from exc
+            raise Refused(exc.code) from exc
 
     def _lookup(self, name: str) -> Symbol:
         if not name:
-            raise _Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
+            raise Refused(ADSERR_DEVICE_SYMBOLNOTFOUND)
         try:
             return self.image.lookup(name)
         except ImageError as exc:
-            raise _Refused(exc.ads_error) from exc
+            raise Refused(exc.ads_error) from exc
 
     # --- write ----------------------------------------------------------------------------
 
-    def _write_code(self, conn: Connection, ig: int, io: int, data: bytes) -> int:
+    def write_code(self, conn: Connection, ig: int, io: int, data: bytes) -> int:
         try:
             self._write(conn, ig, io, data)
-        except _Refused as exc:
+        except Refused as exc:
             return exc.code
         return 0
 
@@ -377,32 +350,32 @@ class PlcPort:
             # Fewer bytes than the symbol write its first bytes and leave the rest, as TwinCAT
             # does; more would spill into the next variable and are refused.
             if len(data) > symbol.size:
-                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+                raise Refused(ADSERR_DEVICE_INVALIDSIZE)
             self._image_write(symbol.index_group, symbol.index_offset, data)
         elif ig == ADSIGRP_SYM_RELEASEHND:
             handle = _U32.unpack_from(data)[0] if len(data) >= 4 else io
             try:
                 self._handles.release(conn, handle)
             except HandleRefused as exc:
-                raise _Refused(exc.code) from exc
+                raise Refused(exc.code) from exc
         elif ig in READ_ONLY_GROUPS:
-            raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
+            raise Refused(ADSERR_DEVICE_SRVNOTSUPP)
         else:
-            raise _Refused(ADSERR_DEVICE_INVALIDGRP)
+            raise Refused(ADSERR_DEVICE_INVALIDGRP)
 
     def _image_write(self, ig: int, io: int, data: bytes) -> None:
         try:
             self.image.write_bytes(ig, io, data)
         except ImageError as exc:
-            raise _Refused(exc.ads_error) from exc
+            raise Refused(exc.ads_error) from exc
 
     # --- read/write -----------------------------------------------------------------------
 
-    def _read_write(self, conn: Connection, header: AmsHeader, req: ReadWriteRequest) -> bytes:
+    def read_write(self, conn: Connection, header: AmsHeader, req: ReadWriteRequest) -> bytes:
         ig, io, read_length, data = req.index_group, req.index_offset, req.read_length, req.data
         if ig == ADSIGRP_SYM_HNDBYNAME:
             if read_length < 4:
-                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
+                raise Refused(ADSERR_DEVICE_INVALIDSIZE)
             return _U32.pack(self._new_handle(conn, self._lookup(_name(data))))
         if ig == ADSIGRP_SYM_VALBYNAME:
             return self._read_symbol(self._lookup(_name(data)), read_length)
@@ -413,102 +386,11 @@ class PlcPort:
             try:
                 datatype = self.image.data_type(_name(data))
             except ImageError as exc:
-                raise _Refused(exc.ads_error) from exc
+                raise Refused(exc.ads_error) from exc
             return self._fit(entries.encode_datatype_entry(datatype), read_length)
-        try:
-            if ig == ADSIGRP_SUMUP_READ:
-                return self._sum_read(conn, io, data, read_length)
-            if ig == ADSIGRP_SUMUP_WRITE:
-                items = sums.decode_sum_write(data, _count(io))
-                codes = [self._write_code(conn, g, o, d) for g, o, d in items]
-                return b"".join(_U32.pack(c) for c in codes)
-            if ig == ADSIGRP_SUMUP_READWRITE:
-                return self._sum_read_write(conn, header, io, data)
-            if ig == ADSIGRP_SUMUP_ADDDEVNOTE:
-                out = []
-                for note in sums.decode_sum_add_notifications(data, _count(io)):
-                    result, handle = self._add_notification(conn, header, note)
-                    out.append(struct.pack("<II", result, handle))
-                return b"".join(out)
-            if ig == ADSIGRP_SUMUP_DELDEVNOTE:
-                handles = sums.decode_sum_handles(data, _count(io))
-                return b"".join(_U32.pack(self.notifications.delete(conn, h)) for h in handles)
-        except PayloadError as exc:
-            raise _Refused(ADSERR_DEVICE_INVALIDDATA) from exc
+        if ig in SUM_GROUPS:
+            return self._sums.handle(conn, header, ig, io, data, read_length)
         if ig in MEMORY_GROUPS or ig == ADSIGRP_SYM_VALBYHND:
             # TwinCAT's PLC does not combine a write and a read on plain memory.
-            raise _Refused(ADSERR_DEVICE_SRVNOTSUPP)
-        raise _Refused(ADSERR_DEVICE_INVALIDGRP)
-
-    def _sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
-        # Clients poll the same list again and again: a list of plain memory reads that all
-        # succeeded is kept as its readers, so the next identical request only reads.
-        plan = self._sum_plans.get((count, data))
-        if plan is not None and plan.answer_bytes <= read_length:
-            try:
-                return plan.codes + b"".join(read() for read in plan.readers)
-            except ImageError:
-                self._sum_plans.clear()
-        items = sums.decode_sum_read(data, _count(count))
-        # Every slot keeps its requested length, so the answer's size is known before any read:
-        # a request for more than the client can take (or than any answer may be) is refused
-        # before a byte of it is allocated.
-        answer_bytes = 4 * len(items) + sum(length for _, _, length in items)
-        if answer_bytes > min(read_length, MAX_RESPONSE_BYTES):
-            raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
-        codes: list[bytes] = []
-        blocks: list[bytes] = []
-        for ig, io, length in items:
-            try:
-                if ig in MEMORY_GROUPS:  # the common case first: plain memory, exact length
-                    block = self._image_read(ig, io, length)
-                else:
-                    block = self._read(conn, ReadRequest(ig, io, length))
-                code = 0
-            except _Refused as exc:
-                block, code = b"", exc.code
-            codes.append(_U32.pack(code))
-            blocks.append(block if len(block) == length else block[:length].ljust(length, b"\0"))
-        self._remember_sum_plan(count, data, items, codes, answer_bytes)
-        return b"".join(codes) + b"".join(blocks)
-
-    def _remember_sum_plan(
-        self,
-        count: int,
-        data: bytes,
-        items: list[tuple[int, int, int]],
-        codes: list[bytes],
-        answer_bytes: int,
-    ) -> None:
-        if any(code != _ZERO for code in codes) or any(
-            ig not in MEMORY_GROUPS for ig, _, _ in items
-        ):
-            return
-        if len(self._sum_plans) >= MAX_SUM_PLANS:
-            self._sum_plans.clear()
-        found = [self._readers.get(key) for key in items]
-        readers = tuple(read for read in found if read is not None)
-        if len(readers) == len(items):  # none fell out of the reader cache meanwhile
-            self._sum_plans[(count, data)] = _SumPlan(b"".join(codes), readers, answer_bytes)
-
-    def _sum_read_write(
-        self, conn: Connection, header: AmsHeader, count: int, data: bytes
-    ) -> bytes:
-        items = sums.decode_sum_read_write(data, _count(count))
-        heads: list[bytes] = []
-        blocks: list[bytes] = []
-        total_bytes = 0
-        for ig, io, read_length, write_data in items:
-            try:
-                block = self._read_write(
-                    conn, header, ReadWriteRequest(ig, io, read_length, write_data)
-                )
-                code = 0
-            except _Refused as exc:
-                block, code = b"", exc.code
-            total_bytes += 8 + len(block)
-            if total_bytes > MAX_RESPONSE_BYTES:  # each block is at most one symbol's size
-                raise _Refused(ADSERR_DEVICE_INVALIDSIZE)
-            heads.append(struct.pack("<II", code, len(block)))
-            blocks.append(block)
-        return b"".join(heads) + b"".join(blocks)
+            raise Refused(ADSERR_DEVICE_SRVNOTSUPP)
+        raise Refused(ADSERR_DEVICE_INVALIDGRP)
