@@ -87,7 +87,6 @@ class TransportStats:
     evicted_idle: int = 0  # idle connections closed to make room for a new client
     dropped_deadline: int = 0  # clients whose frame did not complete within the deadline
     dropped_buffer: int = 0  # clients whose unfinished input would exceed the buffer cap
-    dropped_refused: int = 0  # clients closed by the packet handler (no route)
 
 
 class Connection:
