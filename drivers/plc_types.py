@@ -19,6 +19,7 @@ class PlcEnum:
     name: str
     base_type: str
     values: dict[str, int]
+    comments: dict[str, str] = field(default_factory=dict)  # member -> its declared comment
 
     def value_of(self, member: str) -> int:
         try:

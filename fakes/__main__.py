@@ -118,6 +118,8 @@ def serve(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    if args.exit_with_stdin is not None:
+        _stop_when_stdin_closes(stop, args.exit_with_stdin)
     with service:
         print(service.listening_line(), flush=True)
         while not stop.wait(0.2):
@@ -125,6 +127,19 @@ def serve(args: argparse.Namespace) -> int:
                 print(f"PLC clock stopped: {service.clock.error!r}", file=sys.stderr)
                 return 1
     return 0
+
+
+def _stop_when_stdin_closes(stop: threading.Event, grace_s: float) -> None:
+    """Stop ``grace_s`` after standard input closes (the parent that started us has exited,
+    perhaps killed): the PLC keeps running meanwhile, so its heartbeat check can retract."""
+
+    def watch() -> None:
+        while sys.stdin.read(4096):
+            pass
+        stop.wait(grace_s)
+        stop.set()
+
+    threading.Thread(target=watch, name="stdin-watch", daemon=True).start()
 
 
 def inject(args: argparse.Namespace) -> int:
@@ -158,6 +173,12 @@ def main(argv: list[str] | None = None) -> int:
     p_serve.add_argument("--net-id", help=f"AMS NetId of the target (default {DEFAULT_NET_ID})")
     p_serve.add_argument(
         "--speed", help="realtime | N | max | stepped (default: clock.speed, else realtime)"
+    )
+    p_serve.add_argument(
+        "--exit-with-stdin",
+        type=float,
+        metavar="GRACE_S",
+        help="stop GRACE_S seconds after standard input closes (for a parent process)",
     )
     p_inject = sub.add_parser("inject", help="send a fault/control command to a served cell")
     p_inject.add_argument("--port", type=int, required=True, help="the served cell's TCP port")

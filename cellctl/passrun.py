@@ -1,0 +1,282 @@
+"""A machining pass as the supervisor runs it: arm, approach, contact, traverse, retract.
+
+The PLC runs the pass (its state machine, control law and safety checks); the supervisor commits
+the parameter block, sends the requests, keeps the heartbeat going, drains the sample ring into
+the log and shows progress. Ctrl-C asks the PLC to RETRACT and waits for it (a second Ctrl-C asks
+STOP). If the supervisor dies, the PLC's heartbeat check retracts by itself.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import structlog
+
+from cellctl.contract import CellClient, ContractError
+from cellctl.metrics import ContactMetrics, contact_metrics
+from cellctl.samples import SAMPLE_DTYPE
+from cellctl.stream import Gap, SampleStream
+
+log = structlog.get_logger(__name__)
+
+POLL_PERIOD_S = 0.02  # ring drain; the ring holds 2.048 s at 1 kHz, so >= 50x margin in real time
+STATUS_PERIOD_S = 0.1  # progress display and state checks
+DIAGNOSTICS_PERIOD_S = 1.0
+READY_TIMEOUT_S = 5.0
+PASS_STATES = ("APPROACH", "CONTACT", "TRAVERSE", "HOLD", "RETRACT")
+END_STATES = ("IDLE", "FAULT")
+
+
+class Sink(Protocol):
+    """Where samples and events go (the MCAP logbook, the live view, or both)."""
+
+    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None: ...
+    def write_event(
+        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
+    ) -> None: ...
+    def write_diagnostics(
+        self, values: Mapping[str, float | int | str], *, t_s: float | None = None
+    ) -> None: ...
+    def close(self) -> None: ...
+
+
+class Progress(Protocol):
+    def update(self, status: Mapping[str, Any], stream: SampleStream, elapsed_s: float) -> None: ...
+    def done(self) -> None: ...
+
+
+@dataclass
+class PassReport:
+    """What a pass did: its samples, how it ended, its metrics."""
+
+    rows: np.ndarray
+    final_state: str
+    fault: str
+    interrupted: bool
+    lost: int
+    received: int
+    reconnects: int
+    force_desired_n: float
+    metrics: ContactMetrics | None
+    gaps: list[Gap] = field(default_factory=list)
+    events: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.fault == "NONE" and self.final_state == "IDLE" and not self.interrupted
+
+
+class Recorder:
+    """Drains the ring into a sink, keeps the heartbeat, reports diagnostics once a second."""
+
+    def __init__(
+        self,
+        client: CellClient,
+        stream: SampleStream,
+        sink: Sink | None,
+        *,
+        heartbeat_period_s: float,
+        keep: bool = True,
+        reconnects: Callable[[], int] = lambda: 0,
+    ) -> None:
+        self.client = client
+        self.stream = stream
+        self.sink = sink
+        self.heartbeat_period_s = heartbeat_period_s
+        self.keep = keep
+        self.reconnects = reconnects
+        self.batches: list[np.ndarray] = []
+        self._last_diag = time.monotonic()
+        self._diag_received = 0
+        self._poll_s = 0.0
+        self._last_t_s: float | None = None
+        stream.on_gap = self._on_gap
+
+    def _on_gap(self, gap: Gap) -> None:
+        log.warning("samples lost", lost=gap.lost, first_cycle=gap.first_cycle, reason=gap.reason)
+        self.event(
+            "warning", f"{gap.lost} samples lost from cycle {gap.first_cycle} ({gap.reason})"
+        )
+
+    def event(self, level: str, message: str) -> None:
+        if self.sink is not None:
+            self.sink.write_event(level, message, t_s=self._last_t_s)
+
+    def poll(self) -> np.ndarray:
+        """One drain of the ring (and a heartbeat if due)."""
+        self.client.keep_alive(self.heartbeat_period_s)
+        start = time.perf_counter()
+        rows = self.stream.poll()
+        self._poll_s = time.perf_counter() - start
+        if len(rows):
+            self._last_t_s = float(rows["t_s"][-1])
+            if self.sink is not None:
+                self.sink.write_samples(rows, time.time_ns())
+            if self.keep:
+                self.batches.append(rows)
+        now = time.monotonic()
+        if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
+            self.diagnostics(now)
+        return rows
+
+    def diagnostics(self, now: float) -> None:
+        rate = (self.stream.received - self._diag_received) / max(now - self._last_diag, 1e-9)
+        self._last_diag, self._diag_received = now, self.stream.received
+        if self.sink is not None:
+            self.sink.write_diagnostics(
+                {
+                    "samples_per_s": round(rate, 1),
+                    "received": self.stream.received,
+                    "lost": self.stream.lost,
+                    "poll_latency_ms": round(self._poll_s * 1e3, 3),
+                    "reconnects": self.reconnects(),
+                },
+                t_s=self._last_t_s,
+            )
+
+    def rows(self) -> np.ndarray:
+        if not self.batches:
+            return np.zeros(0, dtype=SAMPLE_DTYPE)
+        return np.concatenate(self.batches)
+
+
+def pass_window(rows: np.ndarray, state_value: Mapping[str, int]) -> np.ndarray:
+    """The rows from the first APPROACH sample up to the retract (the contact record)."""
+    approach = np.flatnonzero(rows["state"] == state_value["APPROACH"])
+    if approach.size == 0:
+        return rows[:0]
+    rest = rows[approach[0] :]
+    after = np.isin(rest["state"], [state_value["RETRACT"], state_value["IDLE"]])
+    end = np.flatnonzero(after)
+    return rest[: end[0]] if end.size else rest
+
+
+def run_pass(
+    client: CellClient,
+    stream: SampleStream,
+    sink: Sink | None,
+    progress: Progress | None,
+    *,
+    changes: Mapping[str, Any],
+    dwell_s: float = 1.0,
+    timeout_s: float = 120.0,
+    reconnects: Callable[[], int] = lambda: 0,
+) -> PassReport:
+    """Commit ``changes``, arm, run one pass to its end, and report it."""
+    status = client.status()
+    if status["eState"] == "FAULT":
+        raise ContractError(
+            f"the cell is in FAULT ({status['eFault']}): clear the cause, then `cellctl reset`"
+        )
+    if status["eState"] not in ("IDLE", "ARMED"):
+        raise ContractError(f"a pass needs IDLE or ARMED; the cell is {status['eState']}")
+    params = client.params()
+    params_changed = {k: v for k, v in changes.items() if params.get(k) != v}
+    if params_changed:
+        client.commit_params(params_changed)
+    active = client.params(active=True)
+    heartbeat_s = float(active["fHeartbeatTimeout"]) / 4
+    recorder = Recorder(client, stream, sink, heartbeat_period_s=heartbeat_s, reconnects=reconnects)
+    events: list[str] = []
+
+    def event(level: str, message: str) -> None:
+        events.append(message)
+        recorder.event(level, message)
+        log.info(message)
+
+    if params_changed:
+        event("info", "parameter block committed: " + ", ".join(sorted(params_changed)))
+    if status["eState"] == "IDLE":
+        client.request("ARM")
+        event("info", "ARM accepted")
+    client.wait_until(
+        lambda: bool(client.io.read("GVL_Ads.stStatus.bReady")),
+        READY_TIMEOUT_S,
+        "the drives enabled and the sensor tared",
+    )
+    stream.start()
+    client.request("START_PASS")
+    event("info", "pass started")
+    interrupted = False
+    started = time.monotonic()
+    contact_since: float | None = None
+    retract_sent = False
+    last_status = 0.0
+    state = "APPROACH"
+    fault = "NONE"
+    while True:
+        try:
+            recorder.poll()
+            now = time.monotonic()
+            if now - last_status >= STATUS_PERIOD_S:
+                last_status = now
+                status = client.status()
+                if status["eState"] != state:
+                    event("info", f"state {state} -> {status['eState']}")
+                    state = status["eState"]
+                if status["eFault"] != "NONE" and status["eFault"] != fault:
+                    fault = status["eFault"]
+                    event("error", f"fault {fault}")
+                if progress is not None:
+                    progress.update(status, stream, now - started)
+                if state in END_STATES:
+                    break
+                # A pass without a traverse holds the force until asked to retract.
+                if state == "CONTACT" and float(active["fTraverseLength"]) == 0.0:
+                    contact_since = contact_since or now
+                    if now - contact_since >= dwell_s and not retract_sent:
+                        client.request("RETRACT")
+                        retract_sent = True
+                        event("info", f"RETRACT after {dwell_s:g} s in contact")
+                if now - started > timeout_s and not retract_sent:
+                    client.request("RETRACT")
+                    retract_sent = True
+                    event("warning", f"pass took longer than {timeout_s:g} s: RETRACT")
+            time.sleep(POLL_PERIOD_S)
+        except KeyboardInterrupt:
+            if interrupted:  # a second Ctrl-C: stop at once
+                _request_quietly(client, "STOP")
+                event("warning", "interrupted again: STOP requested")
+                continue
+            interrupted = True
+            event("warning", "interrupted: RETRACT requested")
+            if not retract_sent:
+                _request_quietly(client, "RETRACT")
+                retract_sent = True
+    recorder.poll()
+    if progress is not None:
+        progress.done()
+    recorder.diagnostics(time.monotonic())
+    rows = recorder.rows()
+    force_desired = float(active["fForceDesired"])
+    window = pass_window(rows, client.types.enum("E_CellState").values)
+    metrics = None
+    if len(window) > 1:
+        t = window["t_s"]
+        metrics = contact_metrics(t - t[0], window["fn"], force_desired, start_s=0.0)
+    event("info" if fault == "NONE" else "error", f"pass ended in {state}, fault {fault}")
+    return PassReport(
+        rows=rows,
+        final_state=state,
+        fault=fault,
+        interrupted=interrupted,
+        lost=stream.lost,
+        received=stream.received,
+        reconnects=reconnects(),
+        force_desired_n=force_desired,
+        metrics=metrics,
+        gaps=list(stream.gaps),
+        events=events,
+    )
+
+
+def _request_quietly(client: CellClient, name: str) -> None:
+    """A request during shutdown: a reject (already retracting, say) is logged, not raised."""
+    try:
+        client.request(name)
+    except ContractError as exc:
+        log.warning("request not accepted", request=name, reason=str(exc))

@@ -1,0 +1,248 @@
+"""Which cell the supervisor talks to, and the connection to it (ADS over TCP, always).
+
+- ``--ads NETID@HOST[:PORT]``: that target directly;
+- ``--target NAME``: a target of ``config/cell.yaml`` (NetId, host, local NetId, servo lag,
+  stiffness range);
+- ``--target sim`` (the default when neither is given and cell.yaml names no default): the
+  simulated cell, started as a child process (``python -m fakes serve --port 0``) and stopped at
+  the end. The supervisor talks ADS to it exactly as to a CX5130 and never imports ``fakes``.
+
+At connect the PLC program's version (``GVL_Ads.sVersion``) is compared with the ``plc/`` sources
+of this installation; a mismatch is refused unless ``--allow-version-mismatch`` is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import random
+import re
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO
+
+import structlog
+
+from cellctl.contract import CellClient
+from cellctl.errors import CellError, UserError
+from drivers.ads_session import AdsAddress, AdsSession, parse_address
+from drivers.errors import DeviceError
+
+log = structlog.get_logger(__name__)
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_SIM_CONFIG = REPO / "config" / "sim.yaml"
+SIM_START_TIMEOUT_S = 240.0  # a fresh machine parses the PLC sources first (tens of seconds)
+SIM_STOP_TIMEOUT_S = 10.0
+SIM_ORPHAN_GRACE_S = 10.0
+_LISTENING = re.compile(r"^listening (\S+):(\d+) net-id (\S+)\s*$")
+
+
+class TargetError(CellError):
+    """The target cannot be reached or is not the expected PLC program."""
+
+
+@dataclass
+class Target:
+    """A resolved target: where it is and what the supervisor knows of the cell."""
+
+    name: str
+    address: AdsAddress | None  # None for the simulated cell until it is started
+    local_net_id: str | None = None
+    servo_lag_s: float | None = None
+    stiffness_range_n_per_m: tuple[float, float] | None = None
+    sim: bool = False
+    sim_config: Path = DEFAULT_SIM_CONFIG
+    sim_speed: str | None = None
+    extra: dict[str, str] = field(default_factory=dict)
+
+
+def add_target_options(parser: argparse.ArgumentParser) -> None:
+    """The options every command that talks to a cell takes."""
+    group = parser.add_argument_group("target")
+    where = group.add_mutually_exclusive_group()
+    where.add_argument(
+        "--target", metavar="NAME", help="a target of config/cell.yaml, or 'sim' (the default)"
+    )
+    where.add_argument("--ads", metavar="NETID@HOST[:PORT]", help="an ADS target directly")
+    group.add_argument("--cell-config", type=Path, metavar="FILE", help="instead of cell.yaml")
+    group.add_argument(
+        "--sim-config", type=Path, metavar="FILE", help=f"for --target sim ({DEFAULT_SIM_CONFIG})"
+    )
+    group.add_argument(
+        "--speed", help="for --target sim: realtime | N (x real time) | max (default realtime)"
+    )
+    group.add_argument(
+        "--allow-version-mismatch",
+        action="store_true",
+        help="talk to a PLC program whose sVersion differs from plc/",
+    )
+
+
+def resolve(args: argparse.Namespace) -> Target:
+    """The target the arguments name."""
+    sim_config = Path(args.sim_config) if getattr(args, "sim_config", None) else DEFAULT_SIM_CONFIG
+    speed = getattr(args, "speed", None)
+    if getattr(args, "ads", None):
+        try:
+            address = parse_address(args.ads)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        return Target(str(address), address)
+    name = getattr(args, "target", None)
+    config_path = getattr(args, "cell_config", None)
+    if name in (None, "sim"):
+        default = None if name == "sim" else _default_target(config_path)
+        if default is None:
+            if not sim_config.is_file():
+                raise UserError(f"--sim-config {sim_config}: no such file")
+            return Target("sim", None, sim=True, sim_config=sim_config, sim_speed=speed)
+        name = default
+    return _configured_target(name, config_path)
+
+
+def _default_target(config_path: Path | None) -> str | None:
+    from cellctl.config import load_cell_config
+
+    return load_cell_config(config_path).default_target
+
+
+def _configured_target(name: str, config_path: Path | None) -> Target:
+    from cellctl.config import load_cell_config
+
+    config = load_cell_config(config_path)
+    t = config.target(name)
+    if t.sim:
+        return Target(name, None, sim=True)
+    return Target(
+        name,
+        AdsAddress(t.net_id, t.host, t.port),
+        local_net_id=t.local_net_id,
+        servo_lag_s=t.servo_lag_s,
+        stiffness_range_n_per_m=t.stiffness_range_n_per_m,
+    )
+
+
+# ---- the simulated cell as a child process -------------------------------------------------------
+class SimulatedCell:
+    """``python -m fakes serve`` as a child process, with its own NetId, stopped on exit."""
+
+    def __init__(self, config: Path, speed: str | None = None) -> None:
+        self.config = config
+        self.speed = speed
+        self.net_id = f"10.{os.getpid() % 250}.{random.randrange(250)}.{random.randrange(250)}.1.1"
+        self.process: subprocess.Popen[str] | None = None
+        self.address: AdsAddress | None = None
+        self._stderr_tail: list[str] = []
+
+    def __enter__(self) -> SimulatedCell:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> AdsAddress:
+        command = [sys.executable, "-m", "fakes", "serve", "--config", str(self.config)]
+        # The child outlives a killed supervisor by SIM_ORPHAN_GRACE_S, so that the PLC's own
+        # heartbeat check retracts the tool before the simulated cell stops.
+        command += ["--port", "0", "--net-id", self.net_id]
+        command += ["--exit-with-stdin", str(SIM_ORPHAN_GRACE_S)]
+        if self.speed:
+            command += ["--speed", self.speed]
+        log.info("starting the simulated cell", config=str(self.config), speed=self.speed)
+        self.process = subprocess.Popen(
+            command,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            start_new_session=True,  # Ctrl-C reaches the supervisor only; it stops the child
+        )
+        assert self.process.stdout is not None and self.process.stderr is not None
+        threading.Thread(target=self._drain, args=(self.process.stderr,), daemon=True).start()
+        line = _read_line(self.process.stdout, SIM_START_TIMEOUT_S)
+        m = _LISTENING.match(line or "")
+        if m is None:
+            self.stop()
+            tail = " | ".join(self._stderr_tail[-3:]) or "no output"
+            raise TargetError(f"the simulated cell did not start ({tail})")
+        self.address = AdsAddress(m.group(3), m.group(1), int(m.group(2)))
+        log.info("simulated cell listening", address=str(self.address))
+        return self.address
+
+    def _drain(self, stream: IO[str]) -> None:
+        for text in stream:
+            self._stderr_tail = [*self._stderr_tail[-19:], text.strip()]
+
+    def stop(self) -> None:
+        p, self.process = self.process, None
+        if p is None or p.poll() is not None:
+            return
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(SIM_STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _read_line(stream: IO[str], timeout_s: float) -> str | None:
+    """One line from a child's stdout, or None after ``timeout_s`` or at its end."""
+    box: list[str] = []
+    reader = threading.Thread(target=lambda: box.append(stream.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout_s)
+    return box[0] if box else None
+
+
+# ---- connecting ----------------------------------------------------------------------------------
+@dataclass
+class Connection:
+    """An open session to the cell's PLC and the contract client over it."""
+
+    target: Target
+    session: AdsSession
+    client: CellClient
+    plc_version: str
+
+
+def expected_version() -> str:
+    """``GVL_Ads.sVersion`` as the ``plc/`` sources of this installation declare it."""
+    from cellctl.declarations import plc_version
+
+    return plc_version()
+
+
+@contextlib.contextmanager
+def connect(args: argparse.Namespace) -> Iterator[Connection]:
+    """Resolve, start the simulated cell if needed, open the session, check the version."""
+    target = resolve(args)
+    with contextlib.ExitStack() as stack:
+        if target.sim:
+            sim = stack.enter_context(SimulatedCell(target.sim_config, target.sim_speed))
+            target.address = sim.address
+        assert target.address is not None
+        try:
+            session = stack.enter_context(
+                AdsSession(target.address, local_net_id=target.local_net_id)
+            )
+        except DeviceError as exc:
+            raise TargetError(f"target {target.name}: {exc}") from exc
+        client = CellClient(session, session.types)
+        version = client.version()
+        wanted = expected_version()
+        if version != wanted:
+            if not getattr(args, "allow_version_mismatch", False):
+                raise TargetError(
+                    f"target {target.name} runs PLC program version {version!r}, plc/ here is "
+                    f"{wanted!r}: deploy plc/ first, or pass --allow-version-mismatch"
+                )
+            log.warning("PLC version mismatch allowed", target=version, expected=wanted)
+        yield Connection(target, session, client, version)
