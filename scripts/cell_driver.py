@@ -1,10 +1,9 @@
-"""Drive a simulated cell through the PLC's ADS contract, as a supervisor would, and record it.
+"""Drive an in-process simulated cell through the PLC's ADS contract, as the supervisor does.
 
 Shared by the paper reproduction, the pass and safety integration tests and the cell benchmark.
-Everything goes through the PLC's ADS symbols (``GVL_Ads.stParams`` + ``nParamsCommit``,
-``GVL_Ads.stCommand``, ``GVL_Ads.stStatus``, the ``GVL_Ads.aSamples`` ring buffer) with the
-Cell's read/write, i.e. the same names an ADS client uses; enum values come from the PLC
-program's own declarations (the loaded model), never from a copy kept here.
+The contract logic (parameter commit, requests, heartbeat, the sample ring) is the supervisor's
+own client, ``cellctl.contract`` and ``cellctl.stream``, here over the Cell's read/write by name
+instead of ADS; enum values come from the PLC program's own declarations (the loaded model).
 
 Parameter presets are YAML files under config/presets/: ``params`` maps ST_Params field names to
 values (enum members by name), and ``extends`` names another preset whose params come first.
@@ -23,6 +22,10 @@ import numpy.typing as npt
 import yaml
 
 import fakes.softplc as softplc
+from cellctl.contract import CellClient, ContractError
+from cellctl.samples import SAMPLE_DTYPE
+from cellctl.stream import SampleStream
+from drivers.plc_types import PlcEnum, PlcMember, PlcStruct, PlcTypeTable
 from fakes.cell import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -32,7 +35,6 @@ PLC_PROJECT = REPO / "plc" / "CellCtl" / "CellPlc" / "CellPlc.plcproj"
 IO_MAP = "io/cellctl.yaml"
 HEARTBEAT_PERIOD_CYCLES = 100  # well inside any sensible fHeartbeatTimeout (default 0.5 s)
 _DRAIN_PERIOD_CYCLES = 1000  # the ring holds 2048 samples: drain at least twice per wrap
-_UDINT = 1 << 32
 
 
 T = TypeVar("T")
@@ -153,31 +155,42 @@ class Recording:
     lost_samples: int
 
 
+def model_types(runtime: Any) -> PlcTypeTable:
+    """The enums and struct members of the loaded program (the soft PLC's own model)."""
+    table = PlcTypeTable()
+    for name, t in getattr(getattr(runtime, "model", None), "data_types", {}).items():
+        if hasattr(t, "values"):
+            table.enums[name] = PlcEnum(name, "INT", dict(t.values))
+        elif hasattr(t, "members"):
+            members = tuple(
+                PlcMember(m.name, getattr(m.type, "name", str(m.type)), 0, 0) for m in t.members
+            )
+            table.structs[name] = PlcStruct(name, 0, members)
+    return table
+
+
 class CellDriver:
-    """Supervisor-side helper around a ``Cell``: parameters, requests, heartbeat, samples."""
+    """The supervisor's contract client (``cellctl``) driving an in-process ``Cell``.
+
+    Over ADS the PLC's clock runs by itself; here the cell steps when the client waits, with the
+    heartbeat kept alive and the sample ring drained on time, as a supervisor would."""
 
     def __init__(self, cell: Cell) -> None:
         self.cell = cell
         self.heartbeat = True  # increment stCommand.nHeartbeat while stepping
-        model = getattr(cell.runtime, "model", None)
-        types = getattr(model, "data_types", {})
-        self._enums: dict[str, dict[str, int]] = {
-            n: dict(t.values) for n, t in types.items() if hasattr(t, "values")
-        }
-        # ST_Params fields of an enum type, so presets can name enum members.
-        params_type = types.get("ST_Params")
-        self._param_enums: dict[str, str] = {
-            m.name: getattr(m.type, "name", "")
-            for m in getattr(params_type, "members", [])
-            if getattr(m.type, "name", "") in self._enums
-        }
+        self._cycle_s = cell.cycle_s
+        self.types = model_types(cell.runtime)
+        self.client = CellClient(
+            cell, self.types, wait=self._wait, clock=lambda: self.cell.time_s, ack_timeout_s=0.1
+        )
         self._since_heartbeat = 0
         self._since_drain = 0
-        self._recording = False
-        self._next_sample = 0
-        self._samples: list[dict[str, Any]] = []
-        self.lost_samples = 0
-        self._cycle_s = cell.cycle_s
+        self._stream: SampleStream | None = None
+        self._batches: list[npt.NDArray[Any]] = []
+
+    @property
+    def lost_samples(self) -> int:
+        return self._stream.lost if self._stream is not None else 0
 
     # ---- symbols -----------------------------------------------------------------------------
     def read(self, name: str) -> Any:
@@ -187,19 +200,15 @@ class CellDriver:
         self.cell.write(name, value)
 
     def enum_value(self, type_name: str, member: str) -> int:
-        try:
-            return self._enums[type_name][member]
-        except KeyError:
-            known = sorted(self._enums.get(type_name, {}))
-            raise KeyError(f"{type_name}.{member} is not declared (members: {known})") from None
+        return self.client.enum_value(type_name, member)
 
     def enum_name(self, type_name: str, value: int) -> str:
-        for member, v in self._enums.get(type_name, {}).items():
-            if v == value:
-                return member
-        return str(value)
+        return self.client.enum_name(type_name, value)
 
     # ---- stepping ----------------------------------------------------------------------------
+    def _wait(self, seconds: float) -> None:
+        self.step(max(1, round(seconds / self._cycle_s)))
+
     def step(self, cycles: int = 1) -> None:
         """Run cycles, keeping the heartbeat alive and draining the sample ring on time."""
         left = cycles
@@ -216,8 +225,7 @@ class CellDriver:
             if self._since_heartbeat >= HEARTBEAT_PERIOD_CYCLES:
                 self._since_heartbeat = 0
                 if self.heartbeat:
-                    beat = int(self.read("GVL_Ads.stCommand.nHeartbeat"))
-                    self.write("GVL_Ads.stCommand.nHeartbeat", (beat + 1) % _UDINT)
+                    self.client.beat()
             if self._since_drain >= _DRAIN_PERIOD_CYCLES:
                 self._since_drain = 0
                 self.drain()
@@ -239,90 +247,63 @@ class CellDriver:
 
     # ---- status ------------------------------------------------------------------------------
     def state(self) -> str:
-        return self.enum_name("E_CellState", int(self.read("GVL_Ads.stStatus.eState")))
+        return self.client.state()
 
     def fault(self) -> str:
-        return self.enum_name("E_FaultCode", int(self.read("GVL_Ads.stStatus.eFault")))
+        return self.client.fault()
 
     # ---- parameters and requests -------------------------------------------------------------
     def commit_params(self, params: Mapping[str, Any]) -> None:
         """Write a whole block (changes on top of the current stParams) and commit it."""
-        for key, value in params.items():
-            if isinstance(value, str):
-                if key not in self._param_enums:
-                    raise CellDriveError(f"ST_Params.{key} is not an enum field: {value!r}")
-                value = self.enum_value(self._param_enums[key], value)
-            self.write(f"GVL_Ads.stParams.{key}", value)
-        commit = (int(self.read("GVL_Ads.nParamsCommit")) + 1) % _UDINT
-        self.write("GVL_Ads.nParamsCommit", commit)
-        self.wait_for(lambda: int(self.read("GVL_Ads.nParamsAck")) == commit, 0.1, "params ack")
-        reject = int(self.read("GVL_Ads.eParamsReject"))
-        if reject != self.enum_value("E_ParamReject", "NONE"):
-            raise CellDriveError(
-                f"parameter block rejected: {self.enum_name('E_ParamReject', reject)}"
-            )
+        try:
+            self.client.commit_params(params)
+        except ContractError as exc:
+            raise CellDriveError(str(exc)) from None
 
     def request(self, name: str, *, expect: str = "NONE") -> str:
         """Submit a request; returns the reject reason name (raises unless it is ``expect``)."""
-        self.write("GVL_Ads.stCommand.eRequest", self.enum_value("E_Request", name))
-        seq = (int(self.read("GVL_Ads.stCommand.nRequestSeq")) + 1) % _UDINT
-        self.write("GVL_Ads.stCommand.nRequestSeq", seq)
-        self.wait_for(
-            lambda: int(self.read("GVL_Ads.stStatus.nAckSeq")) == seq, 0.1, f"ack of {name}"
-        )
-        reason = self.enum_name("E_RejectReason", int(self.read("GVL_Ads.stStatus.eReject")))
-        if reason != expect:
-            raise CellDriveError(
-                f"request {name}: got {reason}, expected {expect} "
-                f"(state {self.state()}, fault {self.fault()})"
-            )
-        return reason
+        try:
+            return self.client.request(name, expect=expect)
+        except ContractError as exc:
+            raise CellDriveError(str(exc)) from None
 
     # ---- samples -----------------------------------------------------------------------------
     def start_recording(self) -> None:
         """Keep every sample written from now on."""
-        self._recording = True
-        self._samples = []
-        self.lost_samples = 0
-        self._next_sample = int(self.read("GVL_Ads.nSampleCount"))
+        self._stream = SampleStream(self.cell, self.types)
+        self._stream.start()
+        self._batches = []
 
     def drain(self) -> None:
         """Copy the samples written since the last drain out of the ring buffer."""
-        if not self._recording:
-            return
-        count = int(self.read("GVL_Ads.nSampleCount"))
-        size = int(self.read("GVL_Ads.nSampleBufferSize"))
-        new = (count - self._next_sample) % _UDINT
-        if new > size:
-            self.lost_samples += new - size
-            self._next_sample = (count - size) % _UDINT
-            new = size
-        for k in range(new):
-            idx = (self._next_sample + k) % size
-            self._samples.append(self.read(f"GVL_Ads.aSamples[{idx}]"))
-        self._next_sample = count
+        if self._stream is not None:
+            self._batches.append(self._stream.poll())
+
+    def samples(self) -> npt.NDArray[Any]:
+        """Every sample kept so far, as rows of ``cellctl.samples.SAMPLE_DTYPE``."""
+        self.drain()
+        return np.concatenate(self._batches) if self._batches else np.zeros(0, SAMPLE_DTYPE)
 
     def recording(self, from_state: str | None = None) -> Recording:
         """The samples kept so far; with ``from_state``, from its first sample on (t = 0 there)."""
-        self.drain()
-        rows = self._samples
+        rows = self.samples()
         if from_state is not None:
             code = self.enum_value("E_CellState", from_state)
-            first = next((i for i, s in enumerate(rows) if int(s["eState"]) == code), None)
-            if first is None:
+            first = np.flatnonzero(rows["state"] == code)
+            if first.size == 0:
                 raise CellDriveError(f"no sample in state {from_state} was recorded")
-            rows = rows[first:]
-        if not rows:
+            rows = rows[first[0] :]
+        if not len(rows):
             raise CellDriveError("no samples recorded")
-        t = np.array([float(s["fTime"]) for s in rows])
+        t = rows["t_s"].astype(np.float64)
         return Recording(
             t_s=t - t[0],
-            z_m=np.array([float(s["fPosZ"]) for s in rows]),
-            vz_m_per_s=np.array([float(s["fVelZ"]) for s in rows]),
-            fn_n=np.array([float(s["fForceNormal"]) for s in rows]),
-            contact=np.array([bool(s["bContact"]) for s in rows]),
-            stiffness_n_per_m=np.array([float(s["fStiffness"]) for s in rows]),
-            state=[self.enum_name("E_CellState", int(s["eState"])) for s in rows],
+            z_m=rows["z"].astype(np.float64),
+            vz_m_per_s=rows["vz"].astype(np.float64),
+            fn_n=rows["fn"].astype(np.float64),
+            contact=rows["contact"].astype(np.bool_),
+            stiffness_n_per_m=rows["stiffness_n_per_m"].astype(np.float64),
+            state=[self.enum_name("E_CellState", int(v)) for v in rows["state"]],
             lost_samples=self.lost_samples,
         )
 
