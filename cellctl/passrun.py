@@ -161,8 +161,8 @@ def run_pass(
     sink: Sink | None,
     progress: Progress | None,
     *,
-    changes: Mapping[str, Any],
-    dwell_s: float = 1.0,
+    changes: Mapping[str, Any],  # ST_Params fields to use (enum fields as names or numbers)
+    dwell_s: float = 2.0,
     timeout_s: float = 120.0,
     reconnects: Callable[[], int] = lambda: 0,
 ) -> PassReport:
@@ -174,10 +174,10 @@ def run_pass(
         )
     if status["eState"] not in ("IDLE", "ARMED"):
         raise ContractError(f"a pass needs IDLE or ARMED; the cell is {status['eState']}")
-    params = client.params()
-    params_changed = {k: v for k, v in changes.items() if params.get(k) != v}
+    in_use = client.io.read("GVL_Ads.stParamsActive")  # enum fields as numbers, like changes
+    params_changed = {k: v for k, v in changes.items() if in_use.get(k) != v}
     if params_changed:
-        client.commit_params(params_changed)
+        client.commit_params(changes)
     active = client.params(active=True)
     heartbeat_s = float(active["fHeartbeatTimeout"]) / 4
     recorder = Recorder(client, stream, sink, heartbeat_period_s=heartbeat_s, reconnects=reconnects)

@@ -23,13 +23,15 @@ import subprocess
 import sys
 import threading
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
 import structlog
 
+from cellctl.config import TargetConfig, load_cell_config, sim_target
 from cellctl.contract import CellClient
+from cellctl.declarations import load_declarations, plc_version
 from cellctl.errors import CellError, UserError
 from drivers.ads_session import AdsAddress, AdsSession, parse_address
 from drivers.errors import DeviceError
@@ -50,17 +52,27 @@ class TargetError(CellError):
 
 @dataclass
 class Target:
-    """A resolved target: where it is and what the supervisor knows of the cell."""
+    """A resolved target: its configuration (physics for the pre-checks) and, once known, where
+    it listens. ``config`` is None for a bare ``--ads`` address (no physics known)."""
 
     name: str
-    address: AdsAddress | None  # None for the simulated cell until it is started
-    local_net_id: str | None = None
-    servo_lag_s: float | None = None
-    stiffness_range_n_per_m: tuple[float, float] | None = None
-    sim: bool = False
-    sim_config: Path = DEFAULT_SIM_CONFIG
+    address: AdsAddress | None  # None for a simulated cell until it listens
+    config: TargetConfig | None = None
     sim_speed: str | None = None
-    extra: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def sim(self) -> bool:
+        return self.config is not None and self.config.sim
+
+    @property
+    def sim_config(self) -> Path:
+        if self.config is not None and self.config.sim_config is not None:
+            return self.config.sim_config
+        return DEFAULT_SIM_CONFIG
+
+    @property
+    def local_net_id(self) -> str | None:
+        return self.config.local_net_id if self.config is not None else None
 
 
 def add_target_options(parser: argparse.ArgumentParser) -> None:
@@ -86,8 +98,7 @@ def add_target_options(parser: argparse.ArgumentParser) -> None:
 
 
 def resolve(args: argparse.Namespace) -> Target:
-    """The target the arguments name."""
-    sim_config = Path(args.sim_config) if getattr(args, "sim_config", None) else DEFAULT_SIM_CONFIG
+    """The target the arguments name (``--ads``, ``--target``, cell.yaml's default, or sim)."""
     speed = getattr(args, "speed", None)
     if getattr(args, "ads", None):
         try:
@@ -95,38 +106,20 @@ def resolve(args: argparse.Namespace) -> Target:
         except ValueError as exc:
             raise UserError(str(exc)) from None
         return Target(str(address), address)
-    name = getattr(args, "target", None)
-    config_path = getattr(args, "cell_config", None)
-    if name in (None, "sim"):
-        default = None if name == "sim" else _default_target(config_path)
-        if default is None:
-            if not sim_config.is_file():
-                raise UserError(f"--sim-config {sim_config}: no such file")
-            return Target("sim", None, sim=True, sim_config=sim_config, sim_speed=speed)
-        name = default
-    return _configured_target(name, config_path)
-
-
-def _default_target(config_path: Path | None) -> str | None:
-    from cellctl.config import load_cell_config
-
-    return load_cell_config(config_path).default_target
-
-
-def _configured_target(name: str, config_path: Path | None) -> Target:
-    from cellctl.config import load_cell_config
-
-    config = load_cell_config(config_path)
-    t = config.target(name)
-    if t.sim:
-        return Target(name, None, sim=True)
-    return Target(
-        name,
-        AdsAddress(t.net_id, t.host, t.port),
-        local_net_id=t.local_net_id,
-        servo_lag_s=t.servo_lag_s,
-        stiffness_range_n_per_m=t.stiffness_range_n_per_m,
-    )
+    cell = load_cell_config(getattr(args, "cell_config", None))
+    name = getattr(args, "target", None) or cell.default_target_name
+    config = cell.target(name)
+    sim_file = getattr(args, "sim_config", None)
+    if config.sim:
+        path = Path(sim_file) if sim_file else (config.sim_config or DEFAULT_SIM_CONFIG)
+        if not path.is_file():
+            raise UserError(f"--sim-config {path}: no such file")
+        # servo lag and stiffness range from the plant the simulated cell composes
+        return Target(name, None, sim_target(name, path), sim_speed=speed)
+    if sim_file or speed:
+        raise UserError(f"--sim-config and --speed are for a simulated target, not {name!r}")
+    assert config.net_id is not None and config.host is not None
+    return Target(name, AdsAddress(config.net_id, config.host, config.port), config)
 
 
 # ---- the simulated cell as a child process -------------------------------------------------------
@@ -213,13 +206,6 @@ class Connection:
     plc_version: str
 
 
-def expected_version() -> str:
-    """``GVL_Ads.sVersion`` as the ``plc/`` sources of this installation declare it."""
-    from cellctl.declarations import plc_version
-
-    return plc_version()
-
-
 @contextlib.contextmanager
 def connect(args: argparse.Namespace) -> Iterator[Connection]:
     """Resolve, start the simulated cell if needed, open the session, check the version."""
@@ -235,9 +221,15 @@ def connect(args: argparse.Namespace) -> Iterator[Connection]:
             )
         except DeviceError as exc:
             raise TargetError(f"target {target.name}: {exc}") from exc
+        # The wire layout is the target's; the meaning of enum members (their declared
+        # comments, for messages in words) comes from the plc/ declarations.
+        declared = load_declarations()
+        for name, enum in session.types.enums.items():
+            if name in declared.enums:
+                enum.comments.update(declared.enums[name].comments)
         client = CellClient(session, session.types)
         version = client.version()
-        wanted = expected_version()
+        wanted = plc_version()
         if version != wanted:
             if not getattr(args, "allow_version_mismatch", False):
                 raise TargetError(

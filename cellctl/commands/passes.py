@@ -14,9 +14,13 @@ from typing import Any
 
 import structlog
 
+from cellctl.commands.params import active_block, check
 from cellctl.contract import ContractError
+from cellctl.declarations import load_declarations
 from cellctl.errors import UserError
+from cellctl.params import ParamBlock
 from cellctl.passrun import Recorder, Sink, run_pass
+from cellctl.presets import load_preset
 from cellctl.progress import TerminalProgress
 from cellctl.stream import SampleStream
 from cellctl.target import Connection, add_target_options, connect
@@ -50,7 +54,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         type=float,
         default=1.0,
         metavar="S",
-        help="without a traverse: seconds in contact before RETRACT (default 1)",
+        help="without a traverse: seconds in contact before RETRACT (default 2)",
     )
     p.add_argument(
         "--timeout",
@@ -97,21 +101,21 @@ def add_log_options(p: argparse.ArgumentParser, *, required: bool = False) -> No
     )
 
 
-def param_changes(conn: Connection, args: argparse.Namespace) -> dict[str, Any]:
-    """The preset's block with the command line's overrides, checked on this side first."""
-    from cellctl import params as params_mod
-    from cellctl.presets import load_preset
-
-    changes: dict[str, Any] = {}
+def pass_block(conn: Connection, args: argparse.Namespace) -> ParamBlock:
+    """The block of the pass: the preset's (or the active one) with the command line's
+    overrides, checked on this side first (nothing is written when a check fails)."""
     if args.preset:
-        changes.update(load_preset(args.preset))
+        block = load_preset(args.preset, load_declarations()).block
+    else:
+        block = active_block(conn)
+    overrides: dict[str, Any] = {}
     if args.force is not None:
-        changes["fForceDesired"] = args.force
+        overrides["fForceDesired"] = args.force
     if args.traverse_length is not None:
-        changes["fTraverseLength"] = args.traverse_length / 1000.0
-    block = {**conn.client.params(), **changes}
-    params_mod.check_or_raise(block, conn.client.types, target=conn.target)
-    return changes
+        overrides["fTraverseLength"] = args.traverse_length / 1000.0
+    block = block.with_values(overrides, where="--")
+    check(conn, block)
+    return block
 
 
 def metadata(
@@ -175,10 +179,7 @@ def _sigterm_as_interrupt() -> None:
 def run_pass_command(args: argparse.Namespace) -> int:
     _sigterm_as_interrupt()
     with connect(args) as conn:
-        try:
-            changes = param_changes(conn, args)
-        except ContractError as exc:
-            raise UserError(str(exc)) from None
+        changes = pass_block(conn, args).to_plc()
         meta = metadata(conn, args, {"command": "pass"})
         with open_sink(conn, args, meta) as sink:
             stream = SampleStream(conn.session, conn.session.types)
