@@ -1,0 +1,262 @@
+"""``LogWriter``: sample rows, events and diagnostics into an MCAP file that Foxglove opens as is.
+
+The file is written as ``<path>.partial`` and renamed to ``path`` when closed, so a finished name
+always means a complete file. Messages are gathered into chunks of at most ``chunk_duration_s``
+of log time; each finished chunk goes to the OS at once, so a writer killed with SIGKILL loses at
+most the chunk being filled (``cellctl log recover`` rebuilds the rest). Log time is PLC time
+anchored once to wall time at the first ``write_samples`` call; publish time is receive time.
+The logbook is pure of the wire: it takes rows of ``cellctl.samples.SAMPLE_DTYPE`` from whoever
+produced them. Touches only ``path`` and ``<path>.partial``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from types import TracebackType
+from typing import Protocol
+
+import numpy as np
+
+from cellctl import __name__ as _package
+from cellctl.errors import LogError
+from cellctl.logbook import messages as m
+from cellctl.logbook.mcapio import McapFile, message_record
+from cellctl.logbook.schema import RECORD_BYTES, encode_records
+from cellctl.samples import SAMPLE_DTYPE
+
+FORMAT = "cellctl-log 1"
+
+
+class LogSink(Protocol):
+    """Where the supervisor sends what it logs: a file writer, the live view, or a ``Tee``."""
+
+    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None: ...
+
+    def write_event(
+        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
+    ) -> None: ...
+
+    def write_diagnostics(
+        self, values: Mapping[str, float | int | str], *, t_s: float | None = None
+    ) -> None: ...
+
+    def close(self) -> None: ...
+
+
+class Tee:
+    """A ``LogSink`` that forwards everything to several sinks (e.g. the file and the live view)."""
+
+    def __init__(self, *sinks: LogSink) -> None:
+        self.sinks = sinks
+
+    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None:
+        for sink in self.sinks:
+            sink.write_samples(rows, receive_time_ns)
+
+    def write_event(
+        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
+    ) -> None:
+        for sink in self.sinks:
+            sink.write_event(level, message, name, t_s=t_s)
+
+    def write_diagnostics(
+        self, values: Mapping[str, float | int | str], *, t_s: float | None = None
+    ) -> None:
+        for sink in self.sinks:
+            sink.write_diagnostics(values, t_s=t_s)
+
+    def close(self) -> None:
+        for sink in self.sinks:
+            sink.close()
+
+
+class SampleFanout:
+    """What every sink derives from the rows: log times, state changes, 50 Hz tool poses."""
+
+    def __init__(self, state_names: Mapping[int, str]) -> None:
+        self.state_names = dict(state_names)
+        self.anchor: tuple[int, float] | None = None  # (log time ns, PLC time s) of the first row
+        self._last: tuple[int, bool] | None = None  # (state, contact) of the previous row
+        self._last_tool_bucket: int | None = None
+        self.tool = m.ToolEncoder()
+
+    def log_times(self, t_s: np.ndarray) -> np.ndarray:
+        assert self.anchor is not None
+        anchor_ns, anchor_s = self.anchor
+        return anchor_ns + np.round((t_s - anchor_s) * 1e9).astype(np.int64)
+
+    def to_log_ns(self, t_s: float | None) -> int:
+        if t_s is None or self.anchor is None:
+            return time.time_ns()
+        return int(self.anchor[0] + round((t_s - self.anchor[1]) * 1e9))
+
+    def derived(self, rows: np.ndarray, log_ns: np.ndarray) -> list[tuple[int, int, int, bytes]]:
+        """(channel, log time, sequence, data) of the state and tool messages of ``rows``."""
+        out: list[tuple[int, int, int, bytes]] = []
+        state, contact = rows["state"].astype(np.int64), rows["contact"]
+        changed = np.ones(rows.size, dtype=bool)
+        changed[1:] = (state[1:] != state[:-1]) | (contact[1:] != contact[:-1])
+        if self._last is not None:
+            changed[0] = (int(state[0]), bool(contact[0])) != self._last
+        for i in np.flatnonzero(changed):
+            s = int(state[i])
+            name = self.state_names.get(s, str(s))
+            data = m.encode_state(int(rows["cycle"][i]), float(rows["t_s"][i]), s, name, bool(contact[i]))
+            out.append((m.STATE, int(log_ns[i]), int(rows["cycle"][i]), data))
+        self._last = (int(state[-1]), bool(contact[-1]))
+        bucket = np.floor(rows["t_s"] / m.TOOL_PERIOD_S + 1e-6).astype(np.int64)
+        new = np.ones(rows.size, dtype=bool)
+        new[1:] = bucket[1:] != bucket[:-1]
+        if self._last_tool_bucket is not None:
+            new[0] = bucket[0] != self._last_tool_bucket
+        self._last_tool_bucket = int(bucket[-1])
+        x, y, z = rows["x"], rows["y"], rows["z"]
+        for i in np.flatnonzero(new):
+            t = int(log_ns[i])
+            data = self.tool.encode(t, float(x[i]), float(y[i]), float(z[i]))
+            out.append((m.TOOL, t, int(rows["cycle"][i]), data))
+        return out
+
+
+def check_rows(rows: np.ndarray) -> None:
+    if rows.dtype != SAMPLE_DTYPE:
+        raise ValueError(f"sample rows must have cellctl.samples.SAMPLE_DTYPE, got {rows.dtype}")
+
+
+class LogWriter:
+    """An MCAP logbook being written (a context manager; see the module docstring)."""
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        *,
+        metadata: Mapping[str, Mapping[str, str]],
+        state_names: Mapping[int, str],
+        chunk_duration_s: float = 0.25,
+    ) -> None:
+        if not 0.0 < chunk_duration_s <= 0.25:
+            raise ValueError("chunk_duration_s must be in (0, 0.25] s")
+        self.path = Path(path)
+        self.partial_path = self.path.with_name(self.path.name + ".partial")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._stream = open(self.partial_path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise LogError(f"cannot write the log {self.partial_path}: {exc.strerror}; "
+                           "choose a writable path") from exc  # fmt: skip
+        self._chunk_ns = int(chunk_duration_s * 1e9)
+        self._file = McapFile(self._stream)
+        self._file.start(f"{_package} {FORMAT}")
+        for ch in m.CHANNELS:
+            self._file.add_schema(ch.channel_id, ch.schema_name, ch.schema_encoding, ch.schema_data)
+            self._file.add_channel(ch.channel_id, ch.channel_id, ch.topic, ch.message_encoding)
+        self._file.add_metadata("cellctl.log", {"format": FORMAT, "chunk_duration_s": repr(chunk_duration_s)})
+        self._file.add_metadata("cellctl.state_names", {str(k): v for k, v in state_names.items()})
+        for name, entries in metadata.items():
+            self._file.add_metadata(name, {str(k): str(v) for k, v in entries.items()})
+        self.fanout = SampleFanout(state_names)
+        self._pieces: list[bytes] = []
+        self._size = 0
+        self._index: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+        self._span: tuple[int, int] | None = None  # (min, max) log time in the open chunk
+        self._seq: dict[int, int] = {}
+        self.samples_written = 0
+        self.closed = False
+
+    # ---- the open chunk ----
+    def _fits(self, t0_ns: int, t1_ns: int) -> bool:
+        if self._span is None:
+            return True
+        lo, hi = min(self._span[0], t0_ns), max(self._span[1], t1_ns)
+        return hi - lo < self._chunk_ns
+
+    def _add(self, channel: int, data: bytes, times: np.ndarray, offsets: np.ndarray) -> None:
+        times_list, offsets_list = self._index.setdefault(channel, ([], []))
+        times_list.append(times)
+        offsets_list.append(offsets + self._size)
+        self._pieces.append(data)
+        self._size += len(data)
+        lo, hi = int(times.min()), int(times.max())
+        self._span = (lo, hi) if self._span is None else (min(self._span[0], lo), max(self._span[1], hi))
+
+    def _add_message(self, channel: int, log_ns: int, publish_ns: int, data: bytes, seq: int | None = None) -> None:
+        if not self._fits(log_ns, log_ns):
+            self._finish_chunk()
+        if seq is None:
+            seq = self._seq.get(channel, 0)
+            self._seq[channel] = seq + 1
+        rec = message_record(channel, seq & 0xFFFFFFFF, log_ns, publish_ns, data)
+        self._add(channel, rec, np.array([log_ns], np.int64), np.zeros(1, np.int64))
+
+    def _finish_chunk(self) -> None:
+        if not self._pieces:
+            return
+        index = {
+            ch: (np.concatenate(ts).astype(np.uint64), np.concatenate(offs).astype(np.uint64))
+            for ch, (ts, offs) in self._index.items()
+        }
+        self._file.write_chunk(b"".join(self._pieces), index)
+        self._pieces, self._size, self._index, self._span = [], 0, {}, None
+
+    # ---- LogSink ----
+    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None:
+        check_rows(rows)
+        if rows.size == 0:
+            return
+        fan = self.fanout
+        if fan.anchor is None:
+            fan.anchor = (int(receive_time_ns), float(rows["t_s"][0]))
+            self._file.add_metadata(
+                "cellctl.clock",
+                {"anchor_log_time_ns": str(fan.anchor[0]), "anchor_plc_time_s": repr(fan.anchor[1])},
+            )
+        log_ns = fan.log_times(rows["t_s"])
+        i = 0
+        while i < rows.size:
+            if not self._fits(int(log_ns[i]), int(log_ns[i])):
+                self._finish_chunk()
+            lo = int(log_ns[i]) if self._span is None else min(self._span[0], int(log_ns[i]))
+            j = i + max(1, int(np.searchsorted(log_ns[i:], lo + self._chunk_ns, side="left")))
+            block = encode_records(rows[i:j], m.SAMPLES, log_ns[i:j], int(receive_time_ns))
+            offsets = np.arange(j - i, dtype=np.int64) * RECORD_BYTES
+            self._add(m.SAMPLES, block.tobytes(), log_ns[i:j], offsets)
+            for channel, t, seq, data in fan.derived(rows[i:j], log_ns[i:j]):
+                self._add_message(channel, t, int(receive_time_ns), data, seq)
+            i = j
+        self.samples_written += rows.size
+
+    def write_event(
+        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
+    ) -> None:
+        log_ns = self.fanout.to_log_ns(t_s)
+        self._add_message(m.EVENTS, log_ns, time.time_ns(), m.encode_log(log_ns, level, message, name))
+
+    def write_diagnostics(
+        self, values: Mapping[str, float | int | str], *, t_s: float | None = None
+    ) -> None:
+        log_ns = self.fanout.to_log_ns(t_s)
+        self._add_message(m.DIAGNOSTICS, log_ns, time.time_ns(), m.encode_diagnostics(t_s, values))
+
+    def close(self) -> None:
+        """Write the last chunk and the summary, then rename ``<path>.partial`` to ``path``."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self._finish_chunk()
+            self._file.close()
+            os.fsync(self._stream.fileno())
+        finally:
+            self._stream.close()
+        os.replace(self.partial_path, self.path)
+
+    def __enter__(self) -> LogWriter:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
