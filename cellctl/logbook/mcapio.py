@@ -21,7 +21,14 @@ import numpy as np
 import zstandard
 
 MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = (
+    0x01,
+    0x02,
+    0x03,
+    0x04,
+    0x05,
+    0x06,
+)
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_STATISTICS, OP_METADATA = 0x07, 0x08, 0x0B, 0x0C
 OP_METADATA_INDEX, OP_SUMMARY_OFFSET, OP_DATA_END = 0x0D, 0x0E, 0x0F
 _U64 = struct.Struct("<Q")
@@ -42,7 +49,9 @@ def record(opcode: int, content: bytes) -> bytes:
     return struct.pack("<BQ", opcode, len(content)) + content
 
 
-def message_record(channel_id: int, sequence: int, log_ns: int, publish_ns: int, data: bytes) -> bytes:
+def message_record(
+    channel_id: int, sequence: int, log_ns: int, publish_ns: int, data: bytes
+) -> bytes:
     return record(OP_MESSAGE, struct.pack("<HIQQ", channel_id, sequence, log_ns, publish_ns) + data)
 
 
@@ -145,7 +154,9 @@ class McapFile:
             (OP_SCHEMA, b"".join(self.schemas.values())),
             (OP_CHANNEL, b"".join(self.channels.values())),
             (OP_STATISTICS, record(OP_STATISTICS, self._statistics())),
-            (OP_CHUNK_INDEX, b"".join(record(OP_CHUNK_INDEX, self._chunk_index(c)) for c in self._chunks)),
+            (OP_CHUNK_INDEX, b"".join(
+                record(OP_CHUNK_INDEX, self._chunk_index(c)) for c in self._chunks
+            )),
             (OP_METADATA_INDEX, b"".join(
                 record(OP_METADATA_INDEX, struct.pack("<QQ", off, ln) + _s(name))
                 for off, ln, name in self._metadata_index

@@ -91,7 +91,7 @@ def _walk_file(path: Path) -> _Raw:
     try:
         for opcode, start, end in io.walk(view, len(io.MAGIC)):
             if opcode == io.OP_SCHEMA:
-                sid, = struct.unpack_from("<H", view, start)
+                (sid,) = struct.unpack_from("<H", view, start)
                 name, pos = io.read_str(view, start + 2)
                 enc, pos = io.read_str(view, pos)
                 (n,) = struct.unpack_from("<I", view, pos)
@@ -122,7 +122,7 @@ def _walk_file(path: Path) -> _Raw:
 
 
 def _records(data: bytes, sample_channel: int | None) -> Iterator[tuple[int, Any]]:
-    """(channel, item) per message: item is a run of sample records (numpy) or one record's bytes."""
+    """(channel, (offset, item)) per message: a run of sample records (numpy) or one record."""
     view = memoryview(data)
     pos = 0
     n = len(data)
@@ -170,14 +170,20 @@ def _decode(raw: _Raw) -> LogData:
                 blocks.append(decode_records(item))
                 counts[topics[cid]] += item.shape[0]
                 continue
-            counts[topics.get(cid, f"channel {cid}")] = counts.get(topics.get(cid, f"channel {cid}"), 0) + 1
+            counts[topics.get(cid, f"channel {cid}")] = (
+                counts.get(topics.get(cid, f"channel {cid}"), 0) + 1
+            )
             if cid == sample_cid:  # another writer's encoding of the same schema
                 slow_class = slow_class or sample_message_class()
                 blocks.append(decode_message(item[31:], slow_class))
             else:
                 others.append((cid, item))
     clock = raw.metadata.get("cellctl.clock")
-    anchor = None if clock is None else (int(clock["anchor_log_time_ns"]), float(clock["anchor_plc_time_s"]))
+    anchor = (
+        None
+        if clock is None
+        else (int(clock["anchor_log_time_ns"]), float(clock["anchor_plc_time_s"]))
+    )
     events: list[Event] = []
     diagnostics: list[dict[str, Any]] = []
     for cid, rec in others:
@@ -192,7 +198,9 @@ def _decode(raw: _Raw) -> LogData:
     events.sort(key=lambda e: e.log_time_ns)
     samples = np.concatenate(blocks) if blocks else np.zeros(0, SAMPLE_DTYPE)
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
-    return LogData(samples, events, raw.metadata, names, diagnostics, raw.complete, counts, len(raw.chunks))
+    return LogData(
+        samples, events, raw.metadata, names, diagnostics, raw.complete, counts, len(raw.chunks)
+    )
 
 
 def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> LogData:
@@ -207,7 +215,9 @@ def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> Lo
     try:
         return _decode(raw)
     except (ValueError, KeyError, struct.error) as exc:
-        raise LogError(f"{p} has a malformed record ({exc}); try `cellctl log recover {p}`") from None
+        raise LogError(
+            f"{p} has a malformed record ({exc}); try `cellctl log recover {p}`"
+        ) from None
 
 
 def sample_gaps(cycles: np.ndarray) -> tuple[list[dict[str, int]], int]:
@@ -257,12 +267,16 @@ def _chunk_index(data: bytes, sample_cid: int | None) -> dict[int, tuple[np.ndar
     return {cid: (np.concatenate(times[cid]), np.concatenate(offsets[cid])) for cid in times}
 
 
-def recover(src: str | os.PathLike[str], dst: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+def recover(
+    src: str | os.PathLike[str], dst: str | os.PathLike[str] | None = None
+) -> dict[str, Any]:
     """Rebuild a valid, indexed MCAP file at ``dst`` from the complete chunks of ``src``."""
     s = Path(src)
     raw = _walk_file(s)
     if raw.complete:
-        raise LogError(f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)")
+        raise LogError(
+            f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)"
+        )
     if dst is None:
         name = s.name.removesuffix(".partial")
         d = s.with_name(name if name != s.name else f"{s.stem}.recovered.mcap")

@@ -30,7 +30,7 @@ _FDP = descriptor_pb2.FieldDescriptorProto
 _LAYOUT: list[tuple[str, int, int, str]] = [
     ("cycle", _FDP.TYPE_FIXED32, 5, "<u4"),
     ("t_s", _FDP.TYPE_DOUBLE, 1, "<f8"),  # PLC time of the sample [s]
-    *((name, _FDP.TYPE_DOUBLE, 1, "<f8") for name in SAMPLE_DTYPE.names[2:19]),
+    *((name, _FDP.TYPE_DOUBLE, 1, "<f8") for name in (SAMPLE_DTYPE.names or ())[2:19]),
     ("state", _FDP.TYPE_SFIXED32, 5, "<i4"),
     ("contact", _FDP.TYPE_BOOL, 0, "u1"),  # a bool varint is one byte: 0 or 1
     ("stiffness_n_per_m", _FDP.TYPE_DOUBLE, 1, "<f8"),
@@ -109,7 +109,7 @@ _TAG_FIELDS = [name for name in RECORD_DTYPE.names or () if name.startswith("tag
 def encode_records(
     rows: np.ndarray, channel_id: int, log_time_ns: np.ndarray, publish_time_ns: int
 ) -> np.ndarray:
-    """MCAP Message records (one per row) as a packed structured array; ``.tobytes()`` is the wire."""
+    """MCAP Message records, one per row, as a packed array: ``.tobytes()`` is the wire form."""
     out = np.empty(rows.shape[0], dtype=RECORD_DTYPE)
     out[...] = _TEMPLATE[0]
     out["channel_id"] = channel_id

@@ -104,7 +104,9 @@ class SampleFanout:
         for i in np.flatnonzero(changed):
             s = int(state[i])
             name = self.state_names.get(s, str(s))
-            data = m.encode_state(int(rows["cycle"][i]), float(rows["t_s"][i]), s, name, bool(contact[i]))
+            data = m.encode_state(
+                int(rows["cycle"][i]), float(rows["t_s"][i]), s, name, bool(contact[i])
+            )
             out.append((m.STATE, int(log_ns[i]), int(rows["cycle"][i]), data))
         self._last = (int(state[-1]), bool(contact[-1]))
         bucket = np.floor(rows["t_s"] / m.TOOL_PERIOD_S + 1e-6).astype(np.int64)
@@ -153,7 +155,9 @@ class LogWriter:
         for ch in m.CHANNELS:
             self._file.add_schema(ch.channel_id, ch.schema_name, ch.schema_encoding, ch.schema_data)
             self._file.add_channel(ch.channel_id, ch.channel_id, ch.topic, ch.message_encoding)
-        self._file.add_metadata("cellctl.log", {"format": FORMAT, "chunk_duration_s": repr(chunk_duration_s)})
+        self._file.add_metadata(
+            "cellctl.log", {"format": FORMAT, "chunk_duration_s": repr(chunk_duration_s)}
+        )
         self._file.add_metadata("cellctl.state_names", {str(k): v for k, v in state_names.items()})
         for name, entries in metadata.items():
             self._file.add_metadata(name, {str(k): str(v) for k, v in entries.items()})
@@ -180,9 +184,13 @@ class LogWriter:
         self._pieces.append(data)
         self._size += len(data)
         lo, hi = int(times.min()), int(times.max())
-        self._span = (lo, hi) if self._span is None else (min(self._span[0], lo), max(self._span[1], hi))
+        self._span = (
+            (lo, hi) if self._span is None else (min(self._span[0], lo), max(self._span[1], hi))
+        )
 
-    def _add_message(self, channel: int, log_ns: int, publish_ns: int, data: bytes, seq: int | None = None) -> None:
+    def _add_message(
+        self, channel: int, log_ns: int, publish_ns: int, data: bytes, seq: int | None = None
+    ) -> None:
         if not self._fits(log_ns, log_ns):
             self._finish_chunk()
         if seq is None:
@@ -211,7 +219,10 @@ class LogWriter:
             fan.anchor = (int(receive_time_ns), float(rows["t_s"][0]))
             self._file.add_metadata(
                 "cellctl.clock",
-                {"anchor_log_time_ns": str(fan.anchor[0]), "anchor_plc_time_s": repr(fan.anchor[1])},
+                {
+                    "anchor_log_time_ns": str(fan.anchor[0]),
+                    "anchor_plc_time_s": repr(fan.anchor[1]),
+                },
             )
         log_ns = fan.log_times(rows["t_s"])
         i = 0
@@ -232,7 +243,9 @@ class LogWriter:
         self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
     ) -> None:
         log_ns = self.fanout.to_log_ns(t_s)
-        self._add_message(m.EVENTS, log_ns, time.time_ns(), m.encode_log(log_ns, level, message, name))
+        self._add_message(
+            m.EVENTS, log_ns, time.time_ns(), m.encode_log(log_ns, level, message, name)
+        )
 
     def write_diagnostics(
         self, values: Mapping[str, float | int | str], *, t_s: float | None = None
@@ -257,6 +270,9 @@ class LogWriter:
         return self
 
     def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
     ) -> None:
         self.close()
