@@ -28,8 +28,9 @@ ADS_TCP_PORT = 48898
 _NET_ID = re.compile(r"^\d{1,3}(\.\d{1,3}){5}$")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _REAL_KEYS = ("net_id", "host", "port", "local_net_id", "servo_lag_s", "stiffness_range_n_per_m",
-              "delay_cycles", "sim")  # fmt: skip
-_SIM_KEYS = ("sim", "sim_config", "servo_lag_s", "stiffness_range_n_per_m", "delay_cycles")
+              "delay_cycles", "sim", "preset")  # fmt: skip
+_SIM_KEYS = ("sim", "sim_config", "servo_lag_s", "stiffness_range_n_per_m", "delay_cycles",
+             "preset")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,7 @@ class TargetConfig:
     sim: bool
     sim_config: Path | None = None
     delay_cycles: int = 1
+    preset: str | None = None  # the parameter preset `cellctl pass` uses unless told otherwise
 
 
 @dataclass(frozen=True)
@@ -156,6 +158,9 @@ def _target(name: str, fields: Mapping[str, Any], file: Path, key: str) -> Targe
     sim = fields.get("sim", name == SIM_TARGET)
     _expect(isinstance(sim, bool), file, f"{key}.sim", "must be true or false", sim)
     _no_unknown(fields, _SIM_KEYS if sim else _REAL_KEYS, file, key)
+    preset = fields.get("preset")
+    _expect(preset is None or isinstance(preset, str), file, f"{key}.preset",
+            "must name a preset of config/presets/", preset)  # fmt: skip
     if sim:
         cfg = fields.get("sim_config")
         _expect(cfg is None or isinstance(cfg, str), file, f"{key}.sim_config",
@@ -165,7 +170,9 @@ def _target(name: str, fields: Mapping[str, Any], file: Path, key: str) -> Targe
         k_range = _range(fields.get("stiffness_range_n_per_m", base.stiffness_range_n_per_m),
                          file, f"{key}.stiffness_range_n_per_m")  # fmt: skip
         delay = _delay(fields.get("delay_cycles", base.delay_cycles), file, f"{key}.delay_cycles")
-        return TargetConfig(name, None, None, 0, None, lag, k_range, True, base.sim_config, delay)
+        return TargetConfig(
+            name, None, None, 0, None, lag, k_range, True, base.sim_config, delay, preset
+        )
     for required in ("net_id", "host", "servo_lag_s", "stiffness_range_n_per_m"):
         if required not in fields:
             raise ConfigError(f"{file}: {key}: a real target needs {required} "
@@ -182,7 +189,9 @@ def _target(name: str, fields: Mapping[str, Any], file: Path, key: str) -> Targe
     lag = _positive(fields["servo_lag_s"], file, f"{key}.servo_lag_s")
     k_range = _range(fields["stiffness_range_n_per_m"], file, f"{key}.stiffness_range_n_per_m")
     delay = _delay(fields.get("delay_cycles", 1), file, f"{key}.delay_cycles")
-    return TargetConfig(name, net_id, host.strip(), port, local, lag, k_range, False, None, delay)
+    return TargetConfig(
+        name, net_id, host.strip(), port, local, lag, k_range, False, None, delay, preset
+    )
 
 
 def _net_id(value: Any, file: Path, key: str) -> str:

@@ -17,6 +17,7 @@ import numpy as np
 import structlog
 
 from cellctl.contract import CellClient, ContractError
+from cellctl.logbook import LogSink as Sink
 from cellctl.metrics import ContactMetrics, contact_metrics
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import Gap, SampleStream
@@ -29,19 +30,6 @@ DIAGNOSTICS_PERIOD_S = 1.0
 READY_TIMEOUT_S = 5.0
 PASS_STATES = ("APPROACH", "CONTACT", "TRAVERSE", "HOLD", "RETRACT")
 END_STATES = ("IDLE", "FAULT")
-
-
-class Sink(Protocol):
-    """Where samples and events go (the MCAP logbook, the live view, or both)."""
-
-    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None: ...
-    def write_event(
-        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
-    ) -> None: ...
-    def write_diagnostics(
-        self, values: Mapping[str, float | int | str], *, t_s: float | None = None
-    ) -> None: ...
-    def close(self) -> None: ...
 
 
 class Progress(Protocol):

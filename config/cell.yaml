@@ -12,6 +12,8 @@
 #   stiffness_range_n_per_m  [min, max]: the contact stiffness of the workpieces this cell
 #                 machines (`cellctl stiffness fit` measures one) [N/m]
 #   delay_cycles  the drives' transport delay in PLC cycles (optional, default 1)
+#   preset        the parameter preset `cellctl pass` commits unless --preset names another
+#                 (optional; without it the pass uses the PLC's active block)
 #   servo_lag_s, stiffness_range_n_per_m and delay_cycles feed the stability pre-check of
 #   `cellctl params`: a parameter block is refused if its contact loop is unstable anywhere in
 #   the stiffness range with this servo, and flagged if it is poorly damped.
@@ -23,6 +25,7 @@ targets:
   sim:
     sim: true
     sim_config: sim.yaml          # relative to this file
+    preset: guarded-paper-cell    # sim.yaml composes the paper cell (servo lag 60 ms)
 
   # A real cell, for example (uncomment and fill in, then `cellctl --target cx5130 status`):
   # cx5130:
@@ -33,5 +36,6 @@ targets:
   #   servo_lag_s: 0.020
   #   stiffness_range_n_per_m: [1000, 100000]
   #   delay_cycles: 1
+  #   preset: guarded-fast-cell
 
 # default_target: cx5130

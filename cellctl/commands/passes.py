@@ -18,8 +18,9 @@ from cellctl.commands.params import active_block, check
 from cellctl.contract import ContractError
 from cellctl.declarations import load_declarations
 from cellctl.errors import UserError
+from cellctl.logbook import LogSink
 from cellctl.params import ParamBlock
-from cellctl.passrun import Recorder, Sink, run_pass
+from cellctl.passrun import Recorder, run_pass
 from cellctl.presets import load_preset
 from cellctl.progress import TerminalProgress
 from cellctl.stream import SampleStream
@@ -43,7 +44,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     add_target_options(p)
     p.add_argument(
-        "--preset", help="a parameter preset of config/presets/ (e.g. guarded-fast-cell)"
+        "--preset",
+        help="a parameter preset of config/presets/ (default: the target's preset in cell.yaml)",
     )
     p.add_argument("--force", type=float, metavar="N", help="desired contact force [N]")
     p.add_argument(
@@ -52,7 +54,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--dwell",
         type=float,
-        default=1.0,
+        default=2.0,
         metavar="S",
         help="without a traverse: seconds in contact before RETRACT (default 2)",
     )
@@ -104,10 +106,8 @@ def add_log_options(p: argparse.ArgumentParser, *, required: bool = False) -> No
 def pass_block(conn: Connection, args: argparse.Namespace) -> ParamBlock:
     """The block of the pass: the preset's (or the active one) with the command line's
     overrides, checked on this side first (nothing is written when a check fails)."""
-    if args.preset:
-        block = load_preset(args.preset, load_declarations()).block
-    else:
-        block = active_block(conn)
+    preset = args.preset or (conn.target.config.preset if conn.target.config else None)
+    block = load_preset(preset, load_declarations()).block if preset else active_block(conn)
     overrides: dict[str, Any] = {}
     if args.force is not None:
         overrides["fForceDesired"] = args.force
@@ -119,9 +119,14 @@ def pass_block(conn: Connection, args: argparse.Namespace) -> ParamBlock:
 
 
 def metadata(
-    conn: Connection, args: argparse.Namespace, extra: Mapping[str, str]
+    conn: Connection,
+    args: argparse.Namespace,
+    extra: Mapping[str, str],
+    params: Mapping[str, Any] | None = None,
 ) -> dict[str, dict[str, str]]:
-    params = conn.client.params(active=True)
+    """The log's metadata: the target, the PLC version, the preset and the parameter block."""
+    if params is None:
+        params = conn.client.params(active=True)
     return {
         "cell": {
             "target": conn.target.name,
@@ -139,9 +144,9 @@ def metadata(
 @contextlib.contextmanager
 def open_sink(
     conn: Connection, args: argparse.Namespace, meta: Mapping[str, Mapping[str, str]]
-) -> Iterator[Sink | None]:
+) -> Iterator[LogSink | None]:
     """The MCAP writer (--log) and the live view (--live), or None when neither is asked."""
-    sinks: list[Sink] = []
+    sinks: list[LogSink] = []
     state_names = {v: k for k, v in conn.client.types.enum("E_CellState").values.items()}
     with contextlib.ExitStack() as stack:
         if args.log is not None:
@@ -154,9 +159,10 @@ def open_sink(
         if args.live:
             from cellctl.live import LiveView
 
-            sinks.append(
-                stack.enter_context(LiveView(port=args.live_port, state_names=state_names))
-            )
+            live = LiveView(port=args.live_port, state_names=state_names)
+            stack.callback(live.close)
+            log.info("live view: open it in Foxglove (Open connection)", url=live.url)
+            sinks.append(live)
         if not sinks:
             yield None
         elif len(sinks) == 1:
@@ -179,8 +185,9 @@ def _sigterm_as_interrupt() -> None:
 def run_pass_command(args: argparse.Namespace) -> int:
     _sigterm_as_interrupt()
     with connect(args) as conn:
-        changes = pass_block(conn, args).to_plc()
-        meta = metadata(conn, args, {"command": "pass"})
+        block = pass_block(conn, args)
+        changes = block.to_plc()
+        meta = metadata(conn, args, {"command": "pass"}, params=dict(block))
         with open_sink(conn, args, meta) as sink:
             stream = SampleStream(conn.session, conn.session.types)
             progress = TerminalProgress()

@@ -56,7 +56,7 @@ def test_sum_read_and_write_in_one_round_trip(served: CellService) -> None:
 
 def test_unknown_names_and_bad_values_are_clear_errors(served: CellService) -> None:
     with AdsSession(address_of(served)) as s:
-        with pytest.raises(AdsError, match="no symbol 'GVL_Test.nNope'.*deployed") as err:
+        with pytest.raises(AdsError, match=r"no symbol 'GVL_Test\.nNope'.*deployed") as err:
             s.read("GVL_Test.nNope")
         assert err.value.code == ADS_SYMBOL_NOT_FOUND
         with pytest.raises(AdsError, match=r"index 10 outside 0\.\.9"):
@@ -87,7 +87,8 @@ def _free_port() -> int:
 
 def test_an_unreachable_target_says_what_to_check() -> None:
     address = AdsAddress(next_net_id(), "127.0.0.1", _free_port())
-    with pytest.raises(AdsConnectionError, match=r"connecting at .*: ADS error 0x6 .*check the host and TCP port"):
+    expected = r"connecting at .*: ADS error 0x6 .*check the host and TCP port"
+    with pytest.raises(AdsConnectionError, match=expected):
         AdsSession(address, timeout_s=0.5).open()
 
 
