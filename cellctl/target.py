@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import os
 import random
 import re
@@ -114,8 +115,9 @@ def resolve(args: argparse.Namespace) -> Target:
         path = Path(sim_file) if sim_file else (config.sim_config or DEFAULT_SIM_CONFIG)
         if not path.is_file():
             raise UserError(f"--sim-config {path}: no such file")
-        # servo lag and stiffness range from the plant the simulated cell composes
-        return Target(name, None, sim_target(name, path), sim_speed=speed)
+        if sim_file:  # servo lag and stiffness range of the plant that file composes
+            config = dataclasses.replace(sim_target(name, path), preset=config.preset)
+        return Target(name, None, config, sim_speed=speed)
     if sim_file or speed:
         raise UserError(f"--sim-config and --speed are for a simulated target, not {name!r}")
     assert config.net_id is not None and config.host is not None
