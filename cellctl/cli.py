@@ -16,6 +16,8 @@ import structlog
 
 from cellctl.commands import command_modules
 from cellctl.errors import CellError
+from drivers.ads_session import set_adslib_logging
+from drivers.errors import DeviceError
 
 EXIT_USER_ERROR = 2
 EXIT_INTERRUPTED = 130
@@ -61,9 +63,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(debug=args.debug, log_json=args.log_json)
+    set_adslib_logging(args.debug)
     try:
         status: int = args.func(args)
-    except CellError as exc:
+    except (CellError, DeviceError) as exc:
         if args.debug:
             raise
         print(f"cellctl: error: {exc}", file=sys.stderr)

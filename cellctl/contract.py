@@ -73,6 +73,7 @@ class CellClient:
         self._clock = clock
         self.ack_timeout_s = ack_timeout_s
         self._last_beat_s = -1e9
+        self._beat: int | None = None  # the heartbeat count this client last wrote
 
     # ---- enums -----------------------------------------------------------------------------------
     def enum_value(self, type_name: str, member: str) -> int:
@@ -193,9 +194,11 @@ class CellClient:
 
     # ---- heartbeat -------------------------------------------------------------------------------
     def beat(self) -> None:
-        """Increment the heartbeat now."""
-        beat = int(self.io.read(f"{COMMAND}.nHeartbeat"))
-        self.io.write(f"{COMMAND}.nHeartbeat", (beat + 1) % UDINT_MODULO)
+        """Increment the heartbeat now (one write; the count is read once)."""
+        if self._beat is None:
+            self._beat = int(self.io.read(f"{COMMAND}.nHeartbeat"))
+        self._beat = (self._beat + 1) % UDINT_MODULO
+        self.io.write(f"{COMMAND}.nHeartbeat", self._beat)
         self._last_beat_s = self._clock()
 
     def keep_alive(self, period_s: float) -> None:

@@ -27,7 +27,7 @@ from cellctl.errors import ConfigError
 from drivers.plc_types import PlcEnum, PlcMember, PlcStruct, PlcTypeTable
 
 DEFAULT_PLC_DIR = Path(__file__).resolve().parent.parent / "plc"
-_CACHE_FORMAT = "cellctl-declarations-1"
+_CACHE_FORMAT = "cellctl-declarations-2"
 _NATURAL_PACK = 8  # TwinCAT 3 aligns to at most 8 bytes on every platform
 
 ELEMENTARY_SIZES: dict[str, int] = {
@@ -74,7 +74,9 @@ def load_declarations(plc_dir: Path | str | None = None) -> PlcTypeTable:
     data = _parse_cached(find_project_dir(plc_dir))
     table = PlcTypeTable()
     for e in data["enums"]:
-        table.enums[e["name"]] = PlcEnum(e["name"], e["base_type"], dict(e["values"]))
+        table.enums[e["name"]] = PlcEnum(
+            e["name"], e["base_type"], dict(e["values"]), dict(e.get("comments", {}))
+        )
     for s in data["structs"]:
         members = tuple(PlcMember(**m) for m in s["members"])
         table.structs[s["name"]] = PlcStruct(s["name"], s["size"], members)
@@ -238,14 +240,16 @@ def _parse_file(path: Path, raw: _Raw) -> None:
             elif isinstance(decl, tf.EnumeratedTypeDeclaration):
                 spec = decl.init.spec
                 values: dict[str, int] = {}
+                comments: dict[str, str] = {}
                 nxt = 0
                 for ev in spec.values:
                     if ev.value is not None:
                         nxt = _int_literal(str(ev.value), f"{path}: {decl.name}.{ev.name}")
                     values[str(ev.name)] = nxt
+                    comments[str(ev.name)] = _comment(lines, getattr(ev, "meta", None))
                     nxt += 1
                 base = str(spec.type_name) if spec.type_name is not None else "INT"
-                raw.enums[str(decl.name)] = PlcEnum(str(decl.name), base.upper(), values)
+                raw.enums[str(decl.name)] = PlcEnum(str(decl.name), base.upper(), values, comments)
             elif decl is not None:
                 raise DeclarationError(
                     f"{path}: {getattr(decl, 'name', '?')} is a {type(decl).__name__}, "

@@ -21,10 +21,15 @@ from cellctl.logbook import LogSink as Sink
 from cellctl.metrics import ContactMetrics, contact_metrics
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import Gap, SampleStream
+from drivers.errors import DeviceError
 
 log = structlog.get_logger(__name__)
 
-POLL_PERIOD_S = 0.02  # ring drain; the ring holds 2.048 s at 1 kHz, so >= 50x margin in real time
+# The ring is drained (and the heartbeat written) every POLL_PLC_S of PLC time: every 20 ms in
+# real time, every 2 ms against a 10x simulated cell. The ring holds 2.048 s of PLC time and the
+# heartbeat timeout is 0.5 s by default, so both have a wide margin at any speed.
+POLL_PLC_S = 0.02
+POLL_WALL_MIN_S = 0.0005
 STATUS_PERIOD_S = 0.1  # progress display and state checks
 DIAGNOSTICS_PERIOD_S = 1.0
 READY_TIMEOUT_S = 5.0
@@ -52,10 +57,16 @@ class PassReport:
     metrics: ContactMetrics | None
     gaps: list[Gap] = field(default_factory=list)
     events: list[str] = field(default_factory=list)
+    error: str | None = None  # why supervision ended early (the link was lost)
 
     @property
     def ok(self) -> bool:
-        return self.fault == "NONE" and self.final_state == "IDLE" and not self.interrupted
+        return (
+            self.fault == "NONE"
+            and self.final_state == "IDLE"
+            and not self.interrupted
+            and self.error is None
+        )
 
 
 class Recorder:
@@ -82,6 +93,8 @@ class Recorder:
         self._diag_received = 0
         self._poll_s = 0.0
         self._last_t_s: float | None = None
+        self._pace_from: tuple[float, float] | None = None  # (wall, PLC) time of a poll
+        self.speed = 1.0  # PLC seconds per wall second, as observed
         stream.on_gap = self._on_gap
 
     def _on_gap(self, gap: Gap) -> None:
@@ -100,6 +113,7 @@ class Recorder:
         start = time.perf_counter()
         rows = self.stream.poll()
         self._poll_s = time.perf_counter() - start
+        self._pace(start, rows)
         if len(rows):
             self._last_t_s = float(rows["t_s"][-1])
             if self.sink is not None:
@@ -110,6 +124,21 @@ class Recorder:
         if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
             self.diagnostics(now)
         return rows
+
+    def _pace(self, wall_s: float, rows: np.ndarray) -> None:
+        """Learn how fast the PLC's clock runs against the wall clock (1 in real time)."""
+        if len(rows) and self._pace_from is not None:
+            plc_s = float(rows["t_s"][-1]) - self._pace_from[1]
+            wall = wall_s - self._pace_from[0]
+            if wall > 0.05 and plc_s > 0:
+                self.speed = max(plc_s / wall, 1.0)
+                self._pace_from = (wall_s, float(rows["t_s"][-1]))
+        elif len(rows):
+            self._pace_from = (wall_s, float(rows["t_s"][-1]))
+
+    def sleep(self) -> None:
+        """Until the next poll is due: POLL_PLC_S of PLC time."""
+        time.sleep(max(POLL_PLC_S / self.speed, POLL_WALL_MIN_S))
 
     def diagnostics(self, now: float) -> None:
         rate = (self.stream.received - self._diag_received) / max(now - self._last_diag, 1e-9)
@@ -167,7 +196,7 @@ def run_pass(
     if params_changed:
         client.commit_params(changes)
     active = client.params(active=True)
-    heartbeat_s = float(active["fHeartbeatTimeout"]) / 4
+    heartbeat_s = 0.0  # every poll: POLL_PLC_S of PLC time, far inside fHeartbeatTimeout
     recorder = Recorder(client, stream, sink, heartbeat_period_s=heartbeat_s, reconnects=reconnects)
     events: list[str] = []
 
@@ -191,11 +220,21 @@ def run_pass(
     event("info", "pass started")
     interrupted = False
     started = time.monotonic()
-    contact_since: float | None = None
+    plc_start = float(status["fTime"])
+    contact_since: float | None = None  # PLC time: dwell and timeout follow the PLC's clock
     retract_sent = False
     last_status = 0.0
     state = "APPROACH"
     fault = "NONE"
+    error: str | None = None
+
+    def retract(level: str, message: str) -> None:
+        nonlocal retract_sent
+        if not retract_sent:
+            retract_sent = True
+            _request_quietly(client, "RETRACT")
+            event(level, message)
+
     while True:
         try:
             recorder.poll()
@@ -203,6 +242,7 @@ def run_pass(
             if now - last_status >= STATUS_PERIOD_S:
                 last_status = now
                 status = client.status()
+                plc_now = float(status["fTime"])
                 if status["eState"] != state:
                     event("info", f"state {state} -> {status['eState']}")
                     state = status["eState"]
@@ -215,35 +255,36 @@ def run_pass(
                     break
                 # A pass without a traverse holds the force until asked to retract.
                 if state == "CONTACT" and float(active["fTraverseLength"]) == 0.0:
-                    contact_since = contact_since or now
-                    if now - contact_since >= dwell_s and not retract_sent:
-                        client.request("RETRACT")
-                        retract_sent = True
-                        event("info", f"RETRACT after {dwell_s:g} s in contact")
-                if now - started > timeout_s and not retract_sent:
-                    client.request("RETRACT")
-                    retract_sent = True
-                    event("warning", f"pass took longer than {timeout_s:g} s: RETRACT")
-            time.sleep(POLL_PERIOD_S)
+                    contact_since = plc_now if contact_since is None else contact_since
+                    if plc_now - contact_since >= dwell_s:
+                        retract("info", f"RETRACT after {dwell_s:g} s in contact")
+                if plc_now - plc_start > timeout_s:
+                    retract("warning", f"pass took longer than {timeout_s:g} s: RETRACT")
+            recorder.sleep()
+        except (DeviceError, ContractError) as exc:
+            # The link is gone for good (the session already tried to reopen it): the PLC's
+            # heartbeat check retracts by itself. Keep what was logged; report what is known.
+            error = str(exc)
+            event("error", f"supervision lost: {exc}; the PLC retracts on its heartbeat timeout")
+            state = "UNKNOWN"
+            break
         except KeyboardInterrupt:
             if interrupted:  # a second Ctrl-C: stop at once
                 _request_quietly(client, "STOP")
                 event("warning", "interrupted again: STOP requested")
                 continue
             interrupted = True
-            event("warning", "interrupted: RETRACT requested")
-            if not retract_sent:
-                _request_quietly(client, "RETRACT")
-                retract_sent = True
-    recorder.poll()
+            retract("warning", "interrupted: RETRACT requested")
+    if error is None:
+        recorder.poll()
+        recorder.diagnostics(time.monotonic())
     if progress is not None:
         progress.done()
-    recorder.diagnostics(time.monotonic())
     rows = recorder.rows()
     force_desired = float(active["fForceDesired"])
     window = pass_window(rows, client.types.enum("E_CellState").values)
     metrics = None
-    if len(window) > 1:
+    if len(window) > 1 and bool(np.all(np.diff(window["t_s"]) > 0)):
         t = window["t_s"]
         metrics = contact_metrics(t - t[0], window["fn"], force_desired, start_s=0.0)
     event("info" if fault == "NONE" else "error", f"pass ended in {state}, fault {fault}")
@@ -259,6 +300,7 @@ def run_pass(
         metrics=metrics,
         gaps=list(stream.gaps),
         events=events,
+        error=error,
     )
 
 

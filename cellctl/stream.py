@@ -27,6 +27,9 @@ from drivers.plc_types import PlcTypeTable
 RING = "GVL_Ads.aSamples"
 COUNT = "GVL_Ads.nSampleCount"
 SIZE = "GVL_Ads.nSampleBufferSize"
+# The share of the ring left unread at its old end after an overrun (256 of 2048 samples): the
+# PLC may write that many cycles while a read is under way without rewriting a slot being read.
+OVERWRITE_MARGIN_SHARE = 1 / 8
 
 
 @runtime_checkable
@@ -93,20 +96,38 @@ class SampleStream:
             self._next = count
             self._next_cycle = None
             return np.zeros(0, dtype=SAMPLE_DTYPE)
-        if new > self.size:
-            skipped = new - self.size
-            self._next = (count - self.size) % UDINT_MODULO
+        readable = self.size - int(self.size * OVERWRITE_MARGIN_SHARE)
+        if new > readable:
+            # The oldest slots are being overwritten while we read: take the newest part only.
+            skipped = new - readable
+            self._next = (count - readable) % UDINT_MODULO
             first = self._next_cycle if self._next_cycle is not None else -1
             self._gap(Gap(skipped, first, "ring overrun"))
             if self._next_cycle is not None:
                 self._next_cycle = (self._next_cycle + skipped) % UDINT_MODULO
-            new = self.size
+            new = readable
         rows = self._read(self._next, new)
         self._next = count
         if len(rows):
+            rows = self._drop_overwritten(rows)
             self._check_cycles(rows)
         self.received += len(rows)
         return rows
+
+    def _drop_overwritten(self, rows: np.ndarray) -> np.ndarray:
+        """Rows whose slot the PLC rewrote during the read hold a sample newer than the newest
+        row read (which is always genuine): the samples that were there are gone."""
+        ahead = (rows["cycle"].astype(np.int64) - int(rows["cycle"][-1])) % UDINT_MODULO
+        newer = (ahead > 0) & (ahead < UDINT_MODULO // 2)
+        if not bool(newer.any()):
+            return rows
+        kept = rows[~newer]
+        bad = int(np.count_nonzero(newer))
+        first_bad = (int(kept["cycle"][0]) - bad) % UDINT_MODULO
+        self._gap(Gap(bad, first_bad, "overwritten while read"))
+        if self._next_cycle is not None:
+            self._next_cycle = int(kept["cycle"][0])  # accounted above, not again as a jump
+        return kept
 
     def _check_cycles(self, rows: np.ndarray) -> None:
         cycles = rows["cycle"].astype(np.int64)

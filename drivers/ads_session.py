@@ -56,6 +56,7 @@ MAX_SUM_ITEMS = 500  # TwinCAT's documented limit of sub-commands per sum comman
 
 # AdsLib codes that mean the link is gone (reconnect), not that the request was refused
 _LINK_ERRORS = {0x6, 0x7, 0xD, 0x12, 0x1A, 0x1B, 0x745, 0x748, 10060, 10061}
+_HANDLE_GONE = {0x710, 0x711}
 _HINTS: dict[int, str] = {
     0x6: (
         "no answer from that AMS port: check the host and TCP port (AdsLib reports a refused "
@@ -78,6 +79,24 @@ _HINTS: dict[int, str] = {
 }
 
 T = TypeVar("T")
+
+# AdsLib prints its own warnings ("Socket(): connect failed", "connection closed by remote") on
+# stderr; our errors say the same with what to check. Its level: 0 verbose, 1 info, 2 warning,
+# 3 error; above 3 it is silent.
+_ADSLIB_QUIET = 4
+_ADSLIB_VERBOSE = 0
+
+
+def set_adslib_logging(verbose: bool) -> None:
+    """Let AdsLib print its own log lines (``--debug``) or keep it quiet (the default)."""
+    try:
+        level = ctypes.c_size_t.in_dll(pyads_ex._adsDLL, "_ZN6Logger8logLevelE")
+    except (AttributeError, ValueError):
+        return  # another AdsLib build (e.g. TwinCAT's on Windows): nothing to set
+    level.value = _ADSLIB_VERBOSE if verbose else _ADSLIB_QUIET
+
+
+set_adslib_logging(False)
 
 
 @dataclass(frozen=True)
@@ -135,14 +154,16 @@ class AdsSession:
         *,
         ams_port: int = PLC_PORT,
         local_net_id: str | None = None,
-        timeout_s: float = 2.0,
+        timeout_s: float = 0.3,
+        open_timeout_s: float = 5.0,
         reconnect_window_s: float = 5.0,
         load_symbols: bool = True,
     ) -> None:
         self.address = address
         self.ams_port = ams_port
         self.local_net_id = local_net_id
-        self.timeout_s = timeout_s
+        self.timeout_s = timeout_s  # per request: well inside a heartbeat timeout
+        self.open_timeout_s = open_timeout_s  # connect and the table uploads
         self.reconnect_window_s = reconnect_window_s
         self.reconnects = 0  # completed reconnections (callers account for what they missed)
         self._load_symbols = load_symbols
@@ -177,19 +198,20 @@ class AdsSession:
             )
             try:
                 conn.open()
-                conn.set_timeout(max(1, round(self.timeout_s * 1000)))
+                conn.set_timeout(max(1, round(self.open_timeout_s * 1000)))
                 conn.read_state()  # fails now, with a clear code, if nothing answers
             except pyads.ADSError as exc:
                 conn.close()
                 raise ads_error(exc, "connecting", self.address) from exc
             self._conn = conn
             self._handles.clear()
-            if self._load_symbols:
-                try:
+            try:
+                if self._load_symbols:
                     self._table = self._upload_tables()
-                except AdsError:
-                    self.close()
-                    raise
+                conn.set_timeout(max(1, round(self.timeout_s * 1000)))
+            except (AdsError, pyads.ADSError):
+                self.close()
+                raise
 
     def close(self) -> None:
         with self._lock:
@@ -332,6 +354,13 @@ class AdsSession:
                     if attempt == 2:
                         raise
                     self._reconnect(exc)  # clears the handles: the retry makes a new one
+                except AdsError as exc:
+                    # AdsLib reopens a dropped TCP link by itself; the target then no longer
+                    # knows the old connection's handles (0x710), or the program was
+                    # downloaded again (0x711): make the handle anew, once.
+                    if attempt == 2 or exc.code not in _HANDLE_GONE:
+                        raise
+                    self._handles.pop(name, None)
             raise AssertionError("unreachable")
 
     def read(self, name: str) -> Any:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import structlog
 
@@ -21,8 +21,10 @@ from cellctl.errors import UserError
 from cellctl.param_checks import CheckResult, check_block
 from cellctl.params import ParamBlock, diff_blocks, format_diff, format_value, parse_assignments
 from cellctl.presets import available_presets, load_preset
-from cellctl.stability import LoopPlant
 from cellctl.target import Connection, add_target_options, connect
+
+if TYPE_CHECKING:
+    from cellctl.stability import LoopPlant
 
 ORDER = 20
 log = structlog.get_logger(__name__)
@@ -62,6 +64,8 @@ def active_block(conn: Connection, *, prepared: bool = False) -> ParamBlock:
 
 def loop_plant(conn: Connection) -> LoopPlant | None:
     """The physics of the pre-check: known for configured and simulated targets, not for --ads."""
+    from cellctl.stability import LoopPlant  # scipy: only for the commands that check a block
+
     if conn.target.config is None:
         log.warning(
             "no servo lag or stiffness range known for a bare --ads target: "

@@ -19,7 +19,7 @@ from cellctl.contract import ContractError
 from cellctl.declarations import load_declarations
 from cellctl.errors import UserError
 from cellctl.logbook import LogSink
-from cellctl.params import ParamBlock
+from cellctl.params import ParamBlock, parse_assignments
 from cellctl.passrun import Recorder, run_pass
 from cellctl.presets import load_preset
 from cellctl.progress import TerminalProgress
@@ -28,7 +28,6 @@ from cellctl.target import Connection, add_target_options, connect
 
 ORDER = 30
 log = structlog.get_logger(__name__)
-RECORD_HEARTBEAT_S = 0.1
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -48,6 +47,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="a parameter preset of config/presets/ (default: the target's preset in cell.yaml)",
     )
     p.add_argument("--force", type=float, metavar="N", help="desired contact force [N]")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="any other ST_Params field for this pass (repeatable), e.g. fTraverseFeed=0.01",
+    )
     p.add_argument(
         "--traverse-length", type=float, metavar="MM", help="traverse length [mm] (0: no traverse)"
     )
@@ -113,6 +118,7 @@ def pass_block(conn: Connection, args: argparse.Namespace) -> ParamBlock:
         overrides["fForceDesired"] = args.force
     if args.traverse_length is not None:
         overrides["fTraverseLength"] = args.traverse_length / 1000.0
+    overrides.update(parse_assignments(args.set or [], block))
     block = block.with_values(overrides, where="--")
     check(conn, block)
     return block
@@ -215,6 +221,7 @@ def run_pass_command(args: argparse.Namespace) -> int:
         "lost": report.lost,
         "reconnects": report.reconnects,
         "log": str(args.log) if args.log else None,
+        "error": report.error,
     }
     m = report.metrics
     result.update(
@@ -251,6 +258,8 @@ def format_result(r: Mapping[str, Any]) -> str:
     ]
     if r["log"]:
         lines.append(f"  log                 {r['log']}")
+    if r["error"]:
+        lines.append(f"  error               {r['error']}")
     return "\n".join(lines)
 
 
@@ -266,7 +275,7 @@ def run_record(args: argparse.Namespace) -> int:
                 conn.client,
                 stream,
                 sink,
-                heartbeat_period_s=RECORD_HEARTBEAT_S,
+                heartbeat_period_s=0.0,
                 keep=False,
                 reconnects=lambda: conn.session.reconnects,
             )
@@ -276,7 +285,7 @@ def run_record(args: argparse.Namespace) -> int:
             try:
                 while time.monotonic() < end:
                     recorder.poll()
-                    time.sleep(0.02)
+                    recorder.sleep()
             except KeyboardInterrupt:
                 interrupted = True
             recorder.poll()

@@ -12,6 +12,7 @@ from cellctl.stream import Gap, SampleStream
 from drivers.plc_types import PlcEnum, PlcTypeTable
 
 RING_SIZE = 16  # a small ring makes overruns cheap to provoke; the logic is the PLC's (2048)
+READABLE = 14  # what the stream reads of a ring that overran: all but its oldest eighth
 UDINT = 1 << 32
 
 
@@ -56,12 +57,12 @@ def test_reads_every_new_sample_in_order() -> None:
     stream = SampleStream(plc, TYPES)
     stream.start()
     got = []
-    for n in (3, 0, 7, RING_SIZE):  # up to exactly one ring between polls: nothing lost
+    for n in (3, 0, 7, READABLE):  # up to 7/8 of the ring between polls: nothing lost
         plc.step(n)
         got.append(stream.poll())
     cycles = np.concatenate(got)["cycle"]
-    assert cycles.tolist() == list(range(3 + 7 + RING_SIZE))
-    assert (stream.received, stream.lost, stream.gaps) == (26, 0, [])
+    assert cycles.tolist() == list(range(3 + 7 + READABLE))
+    assert (stream.received, stream.lost, stream.gaps) == (24, 0, [])
 
 
 def test_an_overrun_is_counted_exactly_and_reported() -> None:
@@ -73,12 +74,50 @@ def test_an_overrun_is_counted_exactly_and_reported() -> None:
     stream.poll()
     plc.step(RING_SIZE + 9)  # nine samples overwritten before the next read
     rows = stream.poll()
-    assert rows["cycle"].tolist() == list(range(5 + 9, 5 + 9 + RING_SIZE))
-    assert stream.lost == 9
-    assert seen == [Gap(9, 5, "ring overrun")]
+    # the oldest slots may be rewritten while they are read: only the newest 14 are taken
+    skipped = RING_SIZE + 9 - READABLE
+    assert rows["cycle"].tolist() == list(range(5 + skipped, 5 + RING_SIZE + 9))
+    assert stream.lost == skipped
+    assert seen == [Gap(skipped, 5, "ring overrun")]
     plc.step(2)
     assert stream.poll()["cycle"].tolist() == [30, 31]  # continuity after the gap
-    assert stream.lost == 9 and len(stream.gaps) == 1
+    assert stream.lost == skipped and len(stream.gaps) == 1
+
+
+class RacingPlc(RingPlc):
+    """Writes `during` more samples after the count was read, before the ring is read."""
+
+    def __init__(self, during: int) -> None:
+        super().__init__()
+        self.during = during
+        self.armed = False
+
+    def read(self, name: str) -> Any:
+        value = super().read(name)
+        if name == "GVL_Ads.nSampleCount" and self.armed:
+            self.armed = False
+            self.step(self.during)  # the PLC goes on while the supervisor reads
+        return value
+
+
+def test_samples_rewritten_during_the_read_are_dropped_and_counted() -> None:
+    plc = RacingPlc(during=7)  # cycles 22..28 go to slots 6..12
+    stream = SampleStream(plc, TYPES)
+    stream.start()
+    plc.step(10)
+    stream.poll()  # cycles 0..9
+    plc.step(12)  # cycles 10..21 in slots 10..15, 0..5: the read below covers them
+    plc.armed = True
+    rows = stream.poll()
+    # slots of cycles 10, 11, 12 now hold cycles 26, 27, 28: those three samples are gone
+    assert rows["cycle"].tolist() == list(range(13, 22))
+    assert [(g.lost, g.first_cycle, g.reason) for g in stream.gaps] == [
+        (3, 10, "overwritten while read")
+    ]
+    assert stream.lost == 3
+    plc.step(1)
+    assert stream.poll()["cycle"].tolist() == [22, 23, 24, 25, 26, 27, 28, 29]
+    assert stream.lost == 3
 
 
 def test_counts_wrap_at_two_to_the_32() -> None:
@@ -121,7 +160,7 @@ def test_a_plc_restart_resynchronises_without_counting_loss() -> None:
     assert stream.lost == 0
 
 
-@pytest.mark.parametrize("between", [1, 5, RING_SIZE])
+@pytest.mark.parametrize("between", [1, 5, READABLE])
 def test_polls_at_any_rate_lose_nothing_within_one_ring(between: int) -> None:
     plc = RingPlc()
     stream = SampleStream(plc, TYPES)
