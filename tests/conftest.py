@@ -14,7 +14,9 @@ PLC_PROJECT = REPO / "plc" / "CellCtl" / "CellPlc" / "CellPlc.plcproj"
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if os.environ.get("CELLCTL_TARGET"):
         return
-    skip = pytest.mark.skip(reason="needs a real target: set CELLCTL_TARGET=ip:netid")
+    skip = pytest.mark.skip(
+        reason="needs a real target: set CELLCTL_TARGET=NAME, a target of config/cell.yaml"
+    )
     for item in items:
         if "hardware" in item.keywords:
             item.add_marker(skip)

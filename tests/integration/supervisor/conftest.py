@@ -28,6 +28,10 @@ _LISTENING = re.compile(r"^listening (\S+):(\d+) net-id (\S+)$")
 _ids = itertools.count(1)
 
 
+SIM_PRESET = "guarded-paper-cell"  # sim.yaml composes the paper cell (servo lag 60 ms)
+HARDWARE_PRESET = "low-force"
+
+
 @dataclass
 class ServedCell:
     """A running ``python -m fakes serve``."""
@@ -36,10 +40,16 @@ class ServedCell:
     host: str
     port: int
     net_id: str
+    preset: str = SIM_PRESET
 
     @property
     def ads(self) -> str:
         return f"{self.net_id}@{self.host}:{self.port}"
+
+    @property
+    def args(self) -> list[str]:
+        """How ``cellctl`` names this target."""
+        return ["--ads", self.ads]
 
     def inject(self, command: str, *arg: str) -> dict[str, Any]:
         out = subprocess.run(
@@ -81,9 +91,30 @@ def serve(*extra: str, config: Path = SIM_CONFIG) -> ServedCell:
     return ServedCell(process, m.group(1), int(m.group(2)), m.group(3))
 
 
-@pytest.fixture(scope="module")
-def cell() -> Iterator[ServedCell]:
-    """One simulated cell in real time for a test module (tests leave it IDLE)."""
+@dataclass
+class ConfiguredCell:
+    """A target of config/cell.yaml (a real CX5130 for ``pytest -m hardware``)."""
+
+    name: str
+    preset: str = HARDWARE_PRESET
+
+    @property
+    def args(self) -> list[str]:
+        return ["--target", self.name]
+
+
+Cell = ServedCell | ConfiguredCell
+
+
+@pytest.fixture(
+    scope="module", params=["sim", pytest.param("hardware", marks=pytest.mark.hardware)]
+)
+def cell(request: pytest.FixtureRequest) -> Iterator[Cell]:
+    """The cell a test module runs against, left IDLE by each test: the simulated cell in
+    real time, and a real one when CELLCTL_TARGET names it (``pytest -m hardware``)."""
+    if request.param == "hardware":
+        yield ConfiguredCell(os.environ["CELLCTL_TARGET"])
+        return
     served = serve("--speed", "realtime")
     try:
         yield served
@@ -106,14 +137,16 @@ def start_cellctl(*args: str) -> subprocess.Popen[str]:
     )  # fmt: skip
 
 
-def status(cell: ServedCell) -> dict[str, Any]:
-    out = cellctl("status", "--json", "--ads", cell.ads)
+def status(cell: ServedCell | ConfiguredCell) -> dict[str, Any]:
+    out = cellctl("status", "--json", *cell.args)
     assert out.returncode == 0, out.stderr
     result: dict[str, Any] = json.loads(out.stdout)
     return result
 
 
-def wait_for_state(cell: ServedCell, states: tuple[str, ...], timeout_s: float) -> dict[str, Any]:
+def wait_for_state(
+    cell: ServedCell | ConfiguredCell, states: tuple[str, ...], timeout_s: float
+) -> dict[str, Any]:
     deadline = time.monotonic() + timeout_s
     while True:
         s = status(cell)

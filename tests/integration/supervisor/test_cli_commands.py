@@ -11,6 +11,7 @@ import pytest
 
 from tests.integration.supervisor.conftest import (
     REPO,
+    Cell,
     ServedCell,
     cellctl,
     one_line_error,
@@ -21,62 +22,63 @@ from tests.integration.supervisor.conftest import (
 pytestmark = pytest.mark.slow
 
 
-def test_status_reports_the_cell(cell: ServedCell) -> None:
+def test_status_reports_the_cell(cell: Cell) -> None:
     s = status(cell)
     assert s["state"] == "IDLE" and s["fault"] == "NONE"
-    assert s["z_m"] == pytest.approx(0.1, abs=1e-3)  # the scenario's start height, 100 mm
+    if isinstance(cell, ServedCell):
+        assert s["z_m"] == pytest.approx(0.1, abs=1e-3)  # the scenario's start height, 100 mm
     assert s["cycle_count"] > 0
-    text = cellctl("status", "--ads", cell.ads)
+    text = cellctl("status", *cell.args)
     assert text.returncode == 0 and text.stdout.startswith("IDLE")
 
 
-def test_requests_are_acknowledged_or_rejected_in_words(cell: ServedCell) -> None:
-    arm = cellctl("arm", "--json", "--ads", cell.ads)
+def test_requests_are_acknowledged_or_rejected_in_words(cell: Cell) -> None:
+    arm = cellctl("arm", "--json", *cell.args)
     assert arm.returncode == 0, arm.stderr
     assert json.loads(arm.stdout) == {"request": "ARM", "accepted": True, "state": "ARMED"}
-    again = cellctl("arm", "--ads", cell.ads)
+    again = cellctl("arm", *cell.args)
     assert again.returncode == 1
     assert "request ARM: WRONG_STATE: the request is not valid in the current state" in again.stderr
-    assert cellctl("disarm", "--ads", cell.ads).returncode == 0
-    resume = cellctl("resume", "--json", "--ads", cell.ads)
+    assert cellctl("disarm", *cell.args).returncode == 0
+    resume = cellctl("resume", "--json", *cell.args)
     assert resume.returncode == 1
     assert json.loads(resume.stdout)["reason"] == "WRONG_STATE"
     assert status(cell)["state"] == "IDLE"
 
 
-def _param(cell: ServedCell, name: str, *, prepared: bool = False) -> object:
-    out = cellctl("params", "show", "--json", "--ads", cell.ads, *(["--prepared"] * prepared))
+def _param(cell: Cell, name: str, *, prepared: bool = False) -> object:
+    out = cellctl("params", "show", "--json", *cell.args, *(["--prepared"] * prepared))
     assert out.returncode == 0, out.stderr
     return next(r["value"] for r in json.loads(out.stdout) if r["name"] == name)
 
 
-def test_params_set_commits_and_a_bad_block_writes_nothing(cell: ServedCell) -> None:
+def test_params_set_commits_and_a_bad_block_writes_nothing(cell: Cell) -> None:
     before = _param(cell, "fForceDesired")
-    bad = cellctl("params", "set", "fForceDesired=120", "--ads", cell.ads)
+    bad = cellctl("params", "set", "fForceDesired=120", *cell.args)
     assert bad.returncode == 2
     line = one_line_error(bad.stderr)
-    assert "FORCE" in line and "fForceLimit = 80 N" in line and "nothing was written" in line
+    assert "FORCE" in line and "fForceLimit = " in line and "nothing was written" in line
     assert _param(cell, "fForceDesired") == before
     assert _param(cell, "fForceDesired", prepared=True) == before  # not even stParams
-    unknown = cellctl("params", "set", "fForceDesird=12", "--ads", cell.ads)
+    unknown = cellctl("params", "set", "fForceDesird=12", *cell.args)
     assert unknown.returncode == 2 and "fForceDesired" in one_line_error(unknown.stderr)
-    ok = cellctl("params", "set", "fForceDesired=12N", "--json", "--ads", cell.ads)
+    ok = cellctl("params", "set", "fForceDesired=12N", "--json", *cell.args)
     assert ok.returncode == 0, ok.stderr
     assert json.loads(ok.stdout)["committed"] is True
     assert _param(cell, "fForceDesired") == 12.0
-    back = cellctl("params", "set", f"fForceDesired={before}", "--ads", cell.ads)
+    back = cellctl("params", "set", f"fForceDesired={before}", *cell.args)
     assert back.returncode == 0, back.stderr
 
 
-def test_params_load_and_diff_a_preset(cell: ServedCell) -> None:
-    diff = cellctl("params", "diff", "e2a", "--json", "--ads", cell.ads)
+def test_params_load_and_diff_a_preset(cell: Cell) -> None:
+    diff = cellctl("params", "diff", "e2a", "--json", *cell.args)
     assert diff.returncode == 0, diff.stderr
     changed = {c["name"]: c["to"] for c in json.loads(diff.stdout)}
     assert changed["eStrategy"] == "MODULATED_APPROACH"
-    dry = cellctl("params", "load", "e2a", "--dry-run", "--ads", cell.ads)
+    dry = cellctl("params", "load", "e2a", "--dry-run", *cell.args)
     assert dry.returncode == 0 and "nothing written" in dry.stdout
     assert _param(cell, "eStrategy") == "GUARDED"
-    missing = cellctl("params", "load", "e9", "--ads", cell.ads)
+    missing = cellctl("params", "load", "e9", *cell.args)
     assert missing.returncode == 2 and "available:" in one_line_error(missing.stderr)
 
 

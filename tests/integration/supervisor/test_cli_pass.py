@@ -11,7 +11,9 @@ from typing import Any
 import pytest
 
 from cellctl.logbook import log_info, read_log
+from drivers.ads_session import AdsSession, parse_address
 from tests.integration.supervisor.conftest import (
+    Cell,
     ServedCell,
     cellctl,
     serve,
@@ -22,12 +24,11 @@ from tests.integration.supervisor.conftest import (
 )
 
 pytestmark = pytest.mark.slow
-PRESET = "guarded-paper-cell"  # sim.yaml composes the paper cell
 PASS_TIMEOUT_S = 90.0
 
 
-def run_pass(cell: ServedCell, log: Path, *extra: str) -> dict[str, Any]:
-    out = cellctl("pass", "--ads", cell.ads, "--preset", PRESET, "--log", str(log), "--json",
+def run_pass(cell: Cell, log: Path, *extra: str) -> dict[str, Any]:
+    out = cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json",
                   *extra, timeout=PASS_TIMEOUT_S)  # fmt: skip
     assert out.returncode == 0, out.stderr[-3000:]
     result: dict[str, Any] = json.loads(out.stdout)
@@ -43,13 +44,14 @@ def assert_every_sample(log: Path, result: dict[str, Any]) -> None:
 
 
 def test_a_pass_in_real_time_loses_nothing_and_meets_the_targets(
-    cell: ServedCell, tmp_path: Path
+    cell: Cell, tmp_path: Path
 ) -> None:
     log = tmp_path / "pass.mcap"
     r = run_pass(cell, log)
     assert (r["state"], r["fault"], r["lost"], r["reconnects"]) == ("IDLE", None, 0, 0)
-    assert r["peak_force_n"] < 14.0  # the GUARDED target on the paper cell
-    assert r["contact_time_s"] < 2.3
+    if isinstance(cell, ServedCell):
+        assert r["peak_force_n"] < 14.0  # the GUARDED target on the paper cell
+        assert r["contact_time_s"] < 2.3
     assert r["liftoffs"] == 0
     assert_every_sample(log, r)
     info = log_info(log)
@@ -75,10 +77,12 @@ def test_a_pass_against_a_ten_times_faster_cell_loses_nothing(tmp_path: Path) ->
 
 
 def test_a_dropped_connection_mid_pass_is_reopened_and_accounted(
-    cell: ServedCell, tmp_path: Path
+    cell: Cell, tmp_path: Path
 ) -> None:
+    if not isinstance(cell, ServedCell):
+        pytest.skip("injects a fault into the simulated cell's ADS server")
     log = tmp_path / "drop.mcap"
-    proc = start_cellctl("pass", "--ads", cell.ads, "--preset", PRESET, "--log", str(log), "--json")
+    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json")
     wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
     assert cell.inject("drop") >= 1  # connections closed, the supervisor's among them
     out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
@@ -95,7 +99,7 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
     own = serve("--speed", "realtime")  # this test leaves the cell in FAULT
     try:
         log = tmp_path / "stall.mcap"
-        proc = start_cellctl("pass", "--ads", own.ads, "--preset", PRESET, "--log", str(log),
+        proc = start_cellctl("pass", *own.args, "--preset", own.preset, "--log", str(log),
                              "--json")  # fmt: skip
         wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
         own.inject("delay", "2500")  # every answer 2.5 s late: the supervisor's requests time out
@@ -103,7 +107,8 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
         own.inject("delay", "0")
         out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
         assert proc.returncode == 1, err[-3000:]
-        r = json.loads(out)
+        r = json.loads(out) if out else {}
+        assert r, err[-3000:]
         # no heartbeat for longer than its timeout: the PLC retracted by itself
         assert (r["state"], r["fault"]) == ("FAULT", "HEARTBEAT_LOST")
         assert r["lost"] > 0  # the ring (2.048 s) overran while the link stalled
@@ -115,9 +120,9 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
         own.stop()
 
 
-def test_ctrl_c_retracts_and_closes_the_log(cell: ServedCell, tmp_path: Path) -> None:
+def test_ctrl_c_retracts_and_closes_the_log(cell: Cell, tmp_path: Path) -> None:
     log = tmp_path / "ctrlc.mcap"
-    proc = start_cellctl("pass", "--ads", cell.ads, "--preset", PRESET, "--log", str(log), "--json")
+    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json")
     wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
@@ -137,12 +142,13 @@ def test_a_killed_supervisor_leaves_a_safe_cell_and_a_recoverable_log(
     try:
         log = tmp_path / "killed.mcap"
         partial = log.with_name(log.name + ".partial")
-        proc = start_cellctl("pass", "--ads", own.ads, "--preset", PRESET, "--log", str(log))
+        proc = start_cellctl("pass", *own.args, "--preset", own.preset, "--log", str(log))
         wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
         time.sleep(0.6)
-        proc.kill()
+        with AdsSession(parse_address(own.ads)) as plc:
+            proc.kill()
+            killed_at_s = float(plc.read("GVL_Ads.stStatus.fTime"))  # PLC time of the kill
         proc.wait()
-        killed_at_s = status(own)["cycle_count"] * 1e-3
         # the PLC notices the stalled heartbeat and retracts by itself
         s = wait_for_state(own, ("FAULT",), 30)
         assert (s["state"], s["fault"]) == ("FAULT", "HEARTBEAT_LOST")
@@ -159,9 +165,9 @@ def test_a_killed_supervisor_leaves_a_safe_cell_and_a_recoverable_log(
         own.stop()
 
 
-def test_record_logs_the_stream_without_a_pass(cell: ServedCell, tmp_path: Path) -> None:
+def test_record_logs_the_stream_without_a_pass(cell: Cell, tmp_path: Path) -> None:
     log = tmp_path / "rec.mcap"
-    out = cellctl("record", "--seconds", "1.5", "--log", str(log), "--json", "--ads", cell.ads)
+    out = cellctl("record", "--seconds", "1.5", "--log", str(log), "--json", *cell.args)
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
     assert r["lost"] == 0 and r["samples"] >= 1000
