@@ -78,7 +78,7 @@ class Recorder:
         stream: SampleStream,
         sink: Sink | None,
         *,
-        heartbeat_period_s: float,
+        heartbeat_period_s: float | None,  # None: no heartbeat (a target without a pass)
         keep: bool = True,
         reconnects: Callable[[], int] = lambda: 0,
     ) -> None:
@@ -109,7 +109,8 @@ class Recorder:
 
     def poll(self) -> np.ndarray:
         """One drain of the ring (and a heartbeat if due)."""
-        self.client.keep_alive(self.heartbeat_period_s)
+        if self.heartbeat_period_s is not None:
+            self.client.keep_alive(self.heartbeat_period_s)
         start = time.perf_counter()
         rows = self.stream.poll()
         self._poll_s = time.perf_counter() - start
