@@ -240,11 +240,13 @@ def _literal(member: PlcMember, raw: str, types: PlcTypeTable) -> Any:
         raise ParamError(f"{member.name}: {raw!r} is not a number")
     number, unit = m.group(1), m.group(2)
     declared = unit_of(member.comment) or ""
+    declared = "" if declared == "-" else declared
     if unit and unit.replace(" ", "") != declared.replace(" ", ""):
-        allowed = f"{declared} (write {number} or {number}{declared})" if declared else "none"
-        raise ParamError(
-            f"{member.name}: unit {unit!r} is not accepted; {member.name} is in {allowed}"
-        )
+        if declared:
+            allowed = f"is in {declared} (write {number} or {number}{declared})"
+        else:
+            allowed = f"takes no unit (write {number})"
+        raise ParamError(f"{member.name}: unit {unit!r} is not accepted; {member.name} {allowed}")
     if t in _INT_RANGES:
         if not re.fullmatch(r"[-+]?\d+", number):
             raise ParamError(f"{member.name}: must be a whole number, got {number!r}")

@@ -40,6 +40,7 @@ from cellctl.params import ParamBlock
 # CONTROL.md's 2.3 Hz), E1b (K_e 19163, slow but settling) 0.18, E2a (K_e 3000, "stable") 0.48;
 # the GUARDED presets have real poles (ζ 1) over 1000..19163 N/m.
 WARN_DAMPING = 0.1
+FAST_MODE_CYCLES = 10  # modes with an envelope time constant below 10 cycles do not ring
 STIFFNESS_POINTS = 24  # log-spaced samples of the stiffness range (plus its ends)
 
 Vector = npt.NDArray[np.float64]
@@ -204,10 +205,17 @@ def _cycle(
 
 
 def _least_damped(poles: npt.NDArray[np.complex128], t: float) -> tuple[float, float]:
+    """The smallest damping ratio (and its frequency) of the modes that last.
+
+    A transport delay of d cycles brings d poles that spread towards the unit circle near the
+    Nyquist frequency; their ζ is small only because their frequency is high, while they decay
+    within a few cycles. Modes whose envelope decays faster than ``FAST_MODE_CYCLES`` cycles
+    are over before the force filter passes them, so they do not count as ringing.
+    """
     zeta_min, freq = 1.0, 0.0
     for z in poles:
-        if abs(z) < 1e-9:
-            continue  # a pure delay: dead-beat
+        if abs(z) < math.exp(-1.0 / FAST_MODE_CYCLES):
+            continue
         s = np.log(complex(z)) / t
         zeta = -s.real / abs(s) if abs(s) > 0 else 1.0
         if zeta < zeta_min:
@@ -234,6 +242,7 @@ def _k_list(points: list[LoopPoint]) -> str:
 
 
 __all__ = [
+    "FAST_MODE_CYCLES",
     "STIFFNESS_POINTS",
     "WARN_DAMPING",
     "LoopPlant",
