@@ -27,7 +27,7 @@ from cellctl.errors import ConfigError
 from drivers.plc_types import PlcEnum, PlcMember, PlcStruct, PlcTypeTable
 
 DEFAULT_PLC_DIR = Path(__file__).resolve().parent.parent / "plc"
-_CACHE_FORMAT = "cellctl-declarations-2"
+_CACHE_FORMAT = "cellctl-declarations-3"
 _NATURAL_PACK = 8  # TwinCAT 3 aligns to at most 8 bytes on every platform
 
 ELEMENTARY_SIZES: dict[str, int] = {
@@ -134,7 +134,8 @@ def _source_files(project: Path) -> list[Path]:
 
 def _parse_cached(project: Path) -> dict[str, Any]:
     files = _source_files(project)
-    digest = hashlib.sha256(_CACHE_FORMAT.encode())
+    # the key covers this reader's own source too: a changed reader never reads old entries
+    digest = hashlib.sha256(_CACHE_FORMAT.encode() + Path(__file__).read_bytes())
     for f in files:
         digest.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     return _cached_json(digest.hexdigest(), tuple(files))

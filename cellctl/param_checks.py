@@ -12,10 +12,14 @@ say which field and what is allowed. ``check_block`` adds the contact-loop pre-c
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from cellctl.params import ParamBlock, format_value
+
+if TYPE_CHECKING:
+    from cellctl.stability import LoopPlant
 
 CYCLE_S = 0.001  # PlcTask's cycle time T (GVL_Const.cCycleTime, FB_ParamManager's cCycleTime)
 
@@ -53,22 +57,40 @@ class CheckResult:
 PRECHECK_REASONS = frozenset({"STABILITY", "DAMPING", "SETTLING"})
 
 
-def check_block(block: ParamBlock, plant: object | None = None) -> CheckResult:
-    """The PLC's checks, then (if they pass and a plant is given) the stability pre-check.
-
-    ``plant`` is a ``cellctl.stability.LoopPlant``: servo lag, delay and stiffness range.
-    """
+def check_block(block: ParamBlock, plant: LoopPlant | None = None) -> CheckResult:
+    """The PLC's checks, then (if they pass and a plant is given) the stability pre-check
+    for that plant's servo lag, delay and stiffness range."""
     errors = tuple(range_issues(block))
     warnings: tuple[ParamIssue, ...] = ()
     if not errors and plant is not None:
-        from cellctl.stability import LoopPlant, stability_issues
+        from cellctl.stability import stability_issues  # it builds on this module
 
-        if not isinstance(plant, LoopPlant):
-            raise TypeError("plant must be a cellctl.stability.LoopPlant")
         found = stability_issues(block, plant)
         errors = tuple(i for i in found if i.severity == "error")
         warnings = tuple(i for i in found if i.severity == "warning")
     return CheckResult(errors, warnings)
+
+
+def describe_reject(
+    reason: str, block: ParamBlock | None = None, meanings: Mapping[str, str] | None = None
+) -> str:
+    """The PLC's verdict (an E_ParamReject name) in words: the client's own messages for that
+    reason when it finds the failure in ``block`` too, else what the reason's declaration says
+    (``meanings``: member -> comment, by default E_ParamReject's from the declarations)."""
+    if reason == "NONE":
+        return "applied"
+    if block is not None:
+        found = [i.message for i in range_issues(block) if i.reason == reason]
+        if found:
+            return "; ".join(found)
+    if meanings is None:
+        if block is not None and "E_ParamReject" in block.types.enums:
+            meanings = block.types.enum("E_ParamReject").comments
+        else:
+            from cellctl.declarations import load_declarations
+
+            meanings = load_declarations().enum("E_ParamReject").comments
+    return f"{reason}: {meanings.get(reason) or 'not a reason the PLC program declares'}"
 
 
 def range_issues(block: ParamBlock) -> Iterator[ParamIssue]:
@@ -196,5 +218,6 @@ __all__ = [
     "CheckResult",
     "ParamIssue",
     "check_block",
+    "describe_reject",
     "range_issues",
 ]

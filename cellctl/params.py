@@ -101,7 +101,8 @@ class ParamBlock(Mapping[str, ParamValue]):
     # ---- construction ----------------------------------------------------------------------
     @classmethod
     def defaults(cls, types: PlcTypeTable) -> ParamBlock:
-        """The block as the PLC declares it (ST_Params' initial values)."""
+        """The block as the PLC declares it (ST_Params' initial values). Needs a table read
+        from the ``plc/`` sources: a target's data-type upload carries no initial values."""
         values: dict[str, ParamValue] = {}
         for m in types.struct(PARAMS_STRUCT).members:
             values[m.name] = _declared_default(m, types)

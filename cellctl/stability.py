@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from cellctl.config import TargetConfig
 from cellctl.param_checks import CYCLE_S, ParamIssue
 from cellctl.params import ParamBlock
 
@@ -56,13 +57,9 @@ class LoopPlant:
     cycle_s: float = CYCLE_S
 
     @classmethod
-    def from_target(cls, target: object) -> LoopPlant:
-        """From a ``cellctl.config.TargetConfig`` (servo_lag_s, stiffness range, delay)."""
-        return cls(
-            servo_lag_s=float(getattr(target, "servo_lag_s")),  # noqa: B009
-            stiffness_range_n_per_m=tuple(getattr(target, "stiffness_range_n_per_m")),  # noqa: B009
-            delay_cycles=int(getattr(target, "delay_cycles", 1)),
-        )
+    def from_target(cls, target: TargetConfig) -> LoopPlant:
+        """The physics ``config/cell.yaml`` gives a target (or its simulated plant)."""
+        return cls(target.servo_lag_s, target.stiffness_range_n_per_m, target.delay_cycles)
 
     def stiffnesses(self) -> list[float]:
         lo, hi = self.stiffness_range_n_per_m

@@ -92,6 +92,7 @@ def test_layout_of_packed_nested_arrays_strings_enums(tmp_path: Path) -> None:
     table = load_declarations(plc)
     assert table.enum("E_Mode").values == {"A": 0, "B": 1, "C": 16}
     assert table.enum("E_Mode").base_type == "UDINT"
+    assert table.enum("E_Mode").comments == {"A": "first", "B": "implicit: 1", "C": "hex"}
     outer = table.struct("ST_Outer")
     layout = [(m.name, m.type_name, m.offset, m.size) for m in outer.members]
     assert layout == [

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from cellctl.declarations import load_declarations
-from cellctl.param_checks import PRECHECK_REASONS, check_block, range_issues
+from cellctl.param_checks import PRECHECK_REASONS, check_block, describe_reject, range_issues
 from cellctl.params import ParamBlock
 from cellctl.presets import available_presets, load_preset
 from cellctl.stability import LoopPlant
@@ -92,3 +92,18 @@ def test_stability_runs_only_on_a_block_the_plc_would_take() -> None:
     assert result.first_reject == "NONE"  # the PLC itself would take it
     broken = unstable.with_values({"fMassD": 0.0})
     assert [e.reason for e in check_block(broken, plant).errors] == ["IMPEDANCE"]
+
+
+def test_the_plcs_verdict_in_words() -> None:
+    bad = DEFAULTS.with_values({"fForceDesired": 90.0})
+    assert describe_reject("FORCE", bad) == (
+        "FORCE: fForceDesired must be below fForceLimit; "
+        "got fForceDesired = 90 N, fForceLimit = 80 N"
+    )
+    # without the block (or when the client does not see it): the reason's declaration
+    assert describe_reject("FORCE") == "FORCE: 0 < fForceDesired < fForceLimit"
+    assert describe_reject("WRONG_STATE", bad) == (
+        "WRONG_STATE: commit only in IDLE, ARMED or FAULT (never during a pass)"
+    )
+    assert describe_reject("NONE") == "applied"
+    assert "not a reason" in describe_reject("BOGUS", meanings={})
