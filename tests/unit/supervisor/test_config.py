@@ -161,3 +161,18 @@ def test_missing_file_and_unknown_target(tmp_path: Path) -> None:
 def test_empty_file_is_sim_only(tmp_path: Path) -> None:
     cfg = load_cell_config(write(tmp_path, "# nothing yet\n"))
     assert list(cfg.targets) == ["sim"] and cfg.default_target.sim
+
+
+def test_the_presets_cell_yaml_names_exist_and_pass_the_pre_check() -> None:
+    from cellctl.declarations import load_declarations
+    from cellctl.param_checks import check_block
+    from cellctl.presets import load_preset
+    from cellctl.stability import LoopPlant
+
+    table = load_declarations()
+    for target in load_cell_config().targets.values():
+        if target.preset is not None:
+            result = check_block(
+                load_preset(target.preset, table).block, LoopPlant.from_target(target)
+            )
+            assert result.ok and not result.warnings, (target.name, result)
