@@ -5,7 +5,8 @@ and reads ``eParamsReject``; the client-side checks must name the same reason (t
 error) for the same block. The table walks every rule's boundary on both sides (the expected
 reason is read off FB_ParamManager.Validate and E_ParamReject's comments); hypothesis then
 compares the two on blocks with several fields moved at once, where the order of the checks
-decides.
+decides. Last, the stability pre-check's linear model against the PLC's own contact loop: the
+paper's runs on the paper cell, the soft PLC with the reference plant.
 """
 
 from __future__ import annotations
@@ -19,6 +20,8 @@ from hypothesis import strategies as st
 from cellctl.declarations import load_declarations
 from cellctl.param_checks import check_block
 from cellctl.params import ParamBlock
+from cellctl.presets import load_preset
+from cellctl.stability import LoopPlant, contact_loop, stability_issues
 from tests.conftest import PLC_PROJECT
 
 TABLE = load_declarations()
@@ -214,3 +217,56 @@ def test_python_and_plc_agree(plc: Plc, mutations: list[tuple[str, Any]]) -> Non
     raw = dict(DEFAULTS)
     raw.update(dict(mutations))
     assert _python_verdict(raw) == plc.verdict(raw)
+
+
+# ---- the stability pre-check against the PLC's contact loop -----------------------------------
+PAPER_CELL = LoopPlant(0.060, (19163.0, 19163.0))  # config/plants/paper-cell.yaml
+
+
+def _run_on_paper_cell(preset: str, seconds: float) -> tuple[Any, Any]:
+    """The preset's pass on the paper cell: (time [s], normal force [N]) from the approach on."""
+    import numpy as np
+
+    from scripts.cell_driver import CellDriver, new_cell
+    from scripts.cell_driver import load_preset as preset_values
+
+    drv = CellDriver(new_cell("paper-cell"))
+    drv.commit_params(preset_values(preset))
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), timeout_s=3.0, what="ready")
+    drv.start_recording()
+    drv.request("START_PASS")
+    drv.run_for(seconds)
+    rec = drv.recording(from_state="APPROACH")
+    return np.asarray(rec.t_s), np.asarray(rec.fn_n)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["e2a", "e2b"])
+def test_damping_warning_matches_the_plcs_ringing(preset: str) -> None:
+    import numpy as np
+
+    block = load_preset(preset, TABLE).block
+    warned = [i.reason for i in stability_issues(block, PAPER_CELL)] == ["DAMPING"]
+    t, f = _run_on_paper_cell(preset, 4.0)
+    last = f[t > t[-1] - 1.0]
+    sustained = float(np.ptp(last)) > 2.0  # CONTROL.md: peak-to-peak over the last 1 s > 2 N
+    assert warned == sustained == (preset == "e2b")
+    if warned:
+        contact = int(np.argmax(f > 1.0))
+        ring = f[contact + 500 :] - f[contact + 500 :].mean()
+        spectrum = np.abs(np.fft.rfft(ring))
+        measured_hz = float(np.fft.rfftfreq(len(ring), 0.001)[int(np.argmax(spectrum))])
+        [point] = contact_loop(block, PAPER_CELL)
+        assert measured_hz == pytest.approx(point.frequency_hz, rel=0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("preset", ["e3a"])
+def test_settling_warning_matches_where_the_plcs_force_stalls(preset: str) -> None:
+    block = load_preset(preset, TABLE).block
+    [point] = contact_loop(block, PAPER_CELL)
+    t, f = _run_on_paper_cell(preset, 4.0)
+    stalled_n = float(f[t > t[-1] - 1.0].mean())
+    assert stalled_n == pytest.approx(point.equilibrium_force_n, abs=0.3)
+    assert "SETTLING" in [i.reason for i in stability_issues(block, PAPER_CELL)]
