@@ -110,7 +110,8 @@ class ParamBlock(Mapping[str, ParamValue]):
 
     @classmethod
     def from_plc(cls, types: PlcTypeTable, raw: Mapping[str, Any]) -> ParamBlock:
-        """A block read from the PLC (enums as numbers; an undeclared number stays a number)."""
+        """A block read from the PLC (enums as numbers). What the PLC holds is shown as it is:
+        an undeclared enum number stays a number, a NaN stays NaN (the checks flag both)."""
         values: dict[str, ParamValue] = {}
         for m in types.struct(PARAMS_STRUCT).members:
             if m.name not in raw:
@@ -119,6 +120,8 @@ class ParamBlock(Mapping[str, ParamValue]):
             if m.type_name in types.enums and not isinstance(v, str):
                 name = types.enum(m.type_name).name_of(int(v))
                 values[m.name] = name if name in types.enum(m.type_name).values else int(v)
+            elif m.type_name.upper() in _FLOATS and isinstance(v, float):
+                values[m.name] = v
             else:
                 values[m.name] = coerce(m, v, types)
         return cls(types, values)

@@ -28,6 +28,7 @@ TABLE = load_declarations()
 DEFAULTS = ParamBlock.defaults(TABLE).to_plc()
 _UDINT = 1 << 32
 TINY = 1e-9
+NAN = float("nan")
 
 # (changes to the PLC's default block, the reason FB_ParamManager gives)
 CASES: list[tuple[dict[str, Any], str]] = [
@@ -149,6 +150,11 @@ CASES: list[tuple[dict[str, Any], str]] = [
     ({"nSensorStaleCycles": 1}, "NONE"),
     ({"nTareSamples": 0}, "SENSOR"),
     ({"nTareSamples": 1}, "NONE"),
+    # NaN fails every comparison, in ST as in Python
+    ({"fForceDesired": NAN}, "FORCE"),
+    ({"fSurfaceNormalX": NAN}, "SURFACE"),
+    ({"fTraverseDirY": NAN}, "TRAVERSE"),
+    ({"fTraverseDirY": NAN, "fTraverseLength": 0.0}, "NONE"),
     # several at once: the first check in the PLC's order wins
     ({"nTareSamples": 0, "fMassD": 0.0}, "IMPEDANCE"),
     ({"fForceDesired": 0.0, "fForceLimit": 0.0}, "SAFETY_LIMITS"),
@@ -199,7 +205,7 @@ def test_every_reject_reason_of_validate_is_covered() -> None:
     assert declared <= covered, f"no case for {sorted(declared - covered)}"
 
 
-_SPECIALS = [0.0, -TINY, TINY, -1.0, 0.5, 1.0, 1.0101, 3.0, 80.0, 499.999, 500.0, 1e6]
+_SPECIALS = [0.0, -TINY, TINY, -1.0, 0.5, 1.0, 1.0101, 3.0, 80.0, 499.999, 500.0, 1e6, NAN]
 _FLOAT_FIELDS = [m.name for m in TABLE.struct("ST_Params").members if m.type_name == "LREAL"]
 _mutation = st.one_of(
     st.tuples(st.sampled_from(_FLOAT_FIELDS), st.sampled_from(_SPECIALS)),

@@ -107,3 +107,11 @@ def test_the_plcs_verdict_in_words() -> None:
     )
     assert describe_reject("NONE") == "applied"
     assert "not a reason" in describe_reject("BOGUS", meanings={})
+
+
+def test_a_nan_read_from_the_plc_is_shown_and_flagged() -> None:
+    block = ParamBlock.from_plc(TABLE, {**DEFAULTS.to_plc(), "fForceDesired": float("nan")})
+    assert block["fForceDesired"] != block["fForceDesired"]
+    result = check_block(block)
+    assert result.first_reject == "FORCE"
+    assert "got fForceDesired = nan N" in result.errors[0].message
