@@ -37,9 +37,10 @@ from cellctl.param_checks import CYCLE_S, ParamIssue
 from cellctl.params import ParamBlock
 
 # ζ below this: an oscillatory contact. On the paper cell (τ 60 ms, k_e 19163 N/m) the paper's
-# E2b (K_e 1000, "keeps oscillating", lift-off) has ζ 0.061 ringing at 2.3 Hz (the paper's and
-# CONTROL.md's 2.3 Hz), E1b (K_e 19163, slow but settling) 0.18, E2a (K_e 3000, "stable") 0.48;
-# the GUARDED presets have real poles (ζ 1) over 1000..19163 N/m.
+# E2b (K_e 1000, "keeps oscillating") has ζ 0.061 ringing at 2.3 Hz (CONTROL.md's simulation:
+# 2.3 Hz with lift-off; the soft PLC with the reference plant: 2.4 Hz), E1b (K_e 19163, slow
+# but settling) 0.18, E2a (K_e 3000, "stable") 0.48; the GUARDED presets have real poles (ζ 1)
+# over 1000..19163 N/m.
 WARN_DAMPING = 0.1
 FAST_MODE_CYCLES = 10  # modes with an envelope time constant below 10 cycles do not ring
 STIFFNESS_POINTS = 24  # log-spaced samples of the stiffness range (plus its ends)
@@ -80,8 +81,14 @@ class LoopPoint:
 
 
 def contact_loop(block: ParamBlock, plant: LoopPlant) -> list[LoopPoint]:
-    """The linearised contact loop of ``block`` at every stiffness of the plant's range."""
-    return [_point(block, plant, k) for k in plant.stiffnesses()]
+    """The linearised contact loop of ``block`` at every stiffness of the plant's range (and at
+    the k_hat clip limits inside it, where GUARDED's law changes character)."""
+    lo, hi = plant.stiffness_range_n_per_m
+    ks = set(plant.stiffnesses())
+    if str(block["eStrategy"]) == "GUARDED":
+        clips = (block.number("fStiffnessMin"), block.number("fStiffnessMax"))
+        ks.update(k for k in clips if lo < k < hi)
+    return [_point(block, plant, k) for k in sorted(ks)]
 
 
 def stability_issues(block: ParamBlock, plant: LoopPlant) -> list[ParamIssue]:

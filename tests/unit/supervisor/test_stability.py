@@ -124,3 +124,12 @@ def test_stiffness_samples() -> None:
 def test_plant_from_a_target() -> None:
     plant = LoopPlant.from_target(load_cell_config().target("sim"))
     assert plant == LoopPlant(0.060, (19163.0, 19163.0), delay_cycles=1)
+
+
+def test_guarded_is_also_checked_at_the_k_hat_clip_limits() -> None:
+    block = load_preset("guarded-fast-cell", TABLE).block  # k_hat clipped to [500, 50000] N/m
+    ks = [p.stiffness_n_per_m for p in contact_loop(block, LoopPlant(0.020, (1000.0, 1e6)))]
+    assert 50000.0 in ks and 500.0 not in ks
+    # steel on steel far above the clip: k_hat 200x too small, the admittance too fast
+    found = stability_issues(block, LoopPlant(0.020, (1000.0, 1e7)))
+    assert [(i.severity, i.reason) for i in found] == [("error", "STABILITY")]
