@@ -101,7 +101,8 @@ class ParamBlock(Mapping[str, ParamValue]):
     # ---- construction ----------------------------------------------------------------------
     @classmethod
     def defaults(cls, types: PlcTypeTable) -> ParamBlock:
-        """The block as the PLC declares it (ST_Params' initial values)."""
+        """The block as the PLC declares it (ST_Params' initial values). Needs a table read
+        from the ``plc/`` sources: a target's data-type upload carries no initial values."""
         values: dict[str, ParamValue] = {}
         for m in types.struct(PARAMS_STRUCT).members:
             values[m.name] = _declared_default(m, types)
@@ -109,7 +110,8 @@ class ParamBlock(Mapping[str, ParamValue]):
 
     @classmethod
     def from_plc(cls, types: PlcTypeTable, raw: Mapping[str, Any]) -> ParamBlock:
-        """A block read from the PLC (enums as numbers; an undeclared number stays a number)."""
+        """A block read from the PLC (enums as numbers). What the PLC holds is shown as it is:
+        an undeclared enum number stays a number, a NaN stays NaN (the checks flag both)."""
         values: dict[str, ParamValue] = {}
         for m in types.struct(PARAMS_STRUCT).members:
             if m.name not in raw:
@@ -118,6 +120,8 @@ class ParamBlock(Mapping[str, ParamValue]):
             if m.type_name in types.enums and not isinstance(v, str):
                 name = types.enum(m.type_name).name_of(int(v))
                 values[m.name] = name if name in types.enum(m.type_name).values else int(v)
+            elif m.type_name.upper() in _FLOATS and isinstance(v, float):
+                values[m.name] = v
             else:
                 values[m.name] = coerce(m, v, types)
         return cls(types, values)
@@ -240,11 +244,13 @@ def _literal(member: PlcMember, raw: str, types: PlcTypeTable) -> Any:
         raise ParamError(f"{member.name}: {raw!r} is not a number")
     number, unit = m.group(1), m.group(2)
     declared = unit_of(member.comment) or ""
+    declared = "" if declared == "-" else declared
     if unit and unit.replace(" ", "") != declared.replace(" ", ""):
-        allowed = f"{declared} (write {number} or {number}{declared})" if declared else "none"
-        raise ParamError(
-            f"{member.name}: unit {unit!r} is not accepted; {member.name} is in {allowed}"
-        )
+        if declared:
+            allowed = f"is in {declared} (write {number} or {number}{declared})"
+        else:
+            allowed = f"takes no unit (write {number})"
+        raise ParamError(f"{member.name}: unit {unit!r} is not accepted; {member.name} {allowed}")
     if t in _INT_RANGES:
         if not re.fullmatch(r"[-+]?\d+", number):
             raise ParamError(f"{member.name}: must be a whole number, got {number!r}")

@@ -32,14 +32,17 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from cellctl.config import TargetConfig
 from cellctl.param_checks import CYCLE_S, ParamIssue
 from cellctl.params import ParamBlock
 
 # ζ below this: an oscillatory contact. On the paper cell (τ 60 ms, k_e 19163 N/m) the paper's
-# E2b (K_e 1000, "keeps oscillating", lift-off) has ζ 0.061 ringing at 2.3 Hz (the paper's and
-# CONTROL.md's 2.3 Hz), E1b (K_e 19163, slow but settling) 0.18, E2a (K_e 3000, "stable") 0.48;
-# the GUARDED presets have real poles (ζ 1) over 1000..19163 N/m.
+# E2b (K_e 1000, "keeps oscillating") has ζ 0.061 ringing at 2.3 Hz (CONTROL.md's simulation:
+# 2.3 Hz with lift-off; the soft PLC with the reference plant: 2.4 Hz), E1b (K_e 19163, slow
+# but settling) 0.18, E2a (K_e 3000, "stable") 0.48; the GUARDED presets have real poles (ζ 1)
+# over 1000..19163 N/m.
 WARN_DAMPING = 0.1
+FAST_MODE_CYCLES = 10  # modes with an envelope time constant below 10 cycles do not ring
 STIFFNESS_POINTS = 24  # log-spaced samples of the stiffness range (plus its ends)
 
 Vector = npt.NDArray[np.float64]
@@ -55,13 +58,9 @@ class LoopPlant:
     cycle_s: float = CYCLE_S
 
     @classmethod
-    def from_target(cls, target: object) -> LoopPlant:
-        """From a ``cellctl.config.TargetConfig`` (servo_lag_s, stiffness range, delay)."""
-        return cls(
-            servo_lag_s=float(getattr(target, "servo_lag_s")),  # noqa: B009
-            stiffness_range_n_per_m=tuple(getattr(target, "stiffness_range_n_per_m")),  # noqa: B009
-            delay_cycles=int(getattr(target, "delay_cycles", 1)),
-        )
+    def from_target(cls, target: TargetConfig) -> LoopPlant:
+        """The physics ``config/cell.yaml`` gives a target (or its simulated plant)."""
+        return cls(target.servo_lag_s, target.stiffness_range_n_per_m, target.delay_cycles)
 
     def stiffnesses(self) -> list[float]:
         lo, hi = self.stiffness_range_n_per_m
@@ -82,8 +81,14 @@ class LoopPoint:
 
 
 def contact_loop(block: ParamBlock, plant: LoopPlant) -> list[LoopPoint]:
-    """The linearised contact loop of ``block`` at every stiffness of the plant's range."""
-    return [_point(block, plant, k) for k in plant.stiffnesses()]
+    """The linearised contact loop of ``block`` at every stiffness of the plant's range (and at
+    the k_hat clip limits inside it, where GUARDED's law changes character)."""
+    lo, hi = plant.stiffness_range_n_per_m
+    ks = set(plant.stiffnesses())
+    if str(block["eStrategy"]) == "GUARDED":
+        clips = (block.number("fStiffnessMin"), block.number("fStiffnessMax"))
+        ks.update(k for k in clips if lo < k < hi)
+    return [_point(block, plant, k) for k in sorted(ks)]
 
 
 def stability_issues(block: ParamBlock, plant: LoopPlant) -> list[ParamIssue]:
@@ -204,10 +209,17 @@ def _cycle(
 
 
 def _least_damped(poles: npt.NDArray[np.complex128], t: float) -> tuple[float, float]:
+    """The smallest damping ratio (and its frequency) of the modes that last.
+
+    A transport delay of d cycles brings d poles that spread towards the unit circle near the
+    Nyquist frequency; their ζ is small only because their frequency is high, while they decay
+    within a few cycles. Modes whose envelope decays faster than ``FAST_MODE_CYCLES`` cycles
+    are over before the force filter passes them, so they do not count as ringing.
+    """
     zeta_min, freq = 1.0, 0.0
     for z in poles:
-        if abs(z) < 1e-9:
-            continue  # a pure delay: dead-beat
+        if abs(z) < math.exp(-1.0 / FAST_MODE_CYCLES):
+            continue
         s = np.log(complex(z)) / t
         zeta = -s.real / abs(s) if abs(s) > 0 else 1.0
         if zeta < zeta_min:
@@ -234,6 +246,7 @@ def _k_list(points: list[LoopPoint]) -> str:
 
 
 __all__ = [
+    "FAST_MODE_CYCLES",
     "STIFFNESS_POINTS",
     "WARN_DAMPING",
     "LoopPlant",
