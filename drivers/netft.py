@@ -45,10 +45,23 @@ STATUS_MONITOR_LATCH = 1 << 16  # a threshold monitor latched
 STATUS_LATCH_ONLY = STATUS_ERROR | STATUS_MONITOR_LATCH  # 0x80010000: a warning, not a fault
 
 # Units the box reports (scfgfu / scfgtu), keyed without case, spaces or hyphens: SI factor.
-_FORCE_UNITS = {"n": 1.0, "kn": 1e3, "lbf": 4.4482216152605, "klbf": 4448.2216152605,
-                "kgf": 9.80665, "gf": 9.80665e-3}  # fmt: skip
-_TORQUE_UNITS = {"nm": 1.0, "nmm": 1e-3, "knm": 1e3, "lbfin": 0.1129848290276167,
-                 "lbfft": 1.3558179483314004, "kgfcm": 0.0980665, "gfcm": 9.80665e-5}  # fmt: skip
+_FORCE_UNITS = {
+    "n": 1.0,
+    "kn": 1e3,
+    "lbf": 4.4482216152605,
+    "klbf": 4448.2216152605,
+    "kgf": 9.80665,
+    "gf": 9.80665e-3,
+}
+_TORQUE_UNITS = {
+    "nm": 1.0,
+    "nmm": 1e-3,
+    "knm": 1e3,
+    "lbfin": 0.1129848290276167,
+    "lbfft": 1.3558179483314004,
+    "kgfcm": 0.0980665,
+    "gfcm": 9.80665e-5,
+}
 
 
 class NetFtError(Exception):
@@ -87,9 +100,10 @@ class Status:
             StatusKind.HEALTHY: "healthy",
             StatusKind.SATURATED: "saturation or A/D error (bit 17): the reading is clipped",
             StatusKind.ERROR: "error (bit 31 set): see the box's web page for the cause",
-            StatusKind.WARNING: "warning: monitor latch" if self.word == STATUS_LATCH_ONLY
+            StatusKind.WARNING: "warning: monitor latch"
+            if self.word == STATUS_LATCH_ONLY
             else "warning: status bits without the error summary",
-        }[self.kind]  # fmt: skip
+        }[self.kind]
         return f"0x{self.word:08X} {text}"
 
 

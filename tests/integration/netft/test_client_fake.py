@@ -95,8 +95,12 @@ def test_random_faults_match_the_fakes_ground_truth() -> None:
 
 def test_gaps_across_the_sequence_wrap() -> None:
     start = (1 << 32) - 20
-    box = NetFtBox(FixedLoad(), rdt_rate_hz=20_000, initial_rdt_sequence=start,
-                   faults=WireFaults(drop={19, 20, 21}, reorder={18}, duplicate={22}))  # fmt: skip
+    box = NetFtBox(
+        FixedLoad(),
+        rdt_rate_hz=20_000,
+        initial_rdt_sequence=start,
+        faults=WireFaults(drop={19, 20, 21}, reorder={18}, duplicate={22}),
+    )
     with served(box) as client:
         got = stream(client, 50)
         t = client.tracker
@@ -131,8 +135,14 @@ def test_injected_saturation_and_status_faults() -> None:
 
 
 def test_the_plant_sensor_model_feeds_the_box_in_its_calibration() -> None:
-    params = SensorParams(counts_per_n=250_000.0, counts_per_nm=400_000.0, noise_force_n=0.0,
-                          noise_torque_nm=0.0, tool_mass_kg=1.0, sample_rate_hz=2000.0)  # fmt: skip
+    params = SensorParams(
+        counts_per_n=250_000.0,
+        counts_per_nm=400_000.0,
+        noise_force_n=0.0,
+        noise_torque_nm=0.0,
+        tool_mass_kg=1.0,
+        sample_rate_hz=2000.0,
+    )
     box = NetFtBox(PlantSensor(params, lambda: (500.0, 0.0, 20.0)), rdt_rate_hz=2000.0)
     with served(box) as client:
         assert client.calibration is not None
@@ -148,8 +158,9 @@ def test_the_plant_sensor_model_feeds_the_box_in_its_calibration() -> None:
 
 
 def test_units_and_counts_come_from_the_box_not_from_a_constant() -> None:
-    src = FixedLoad((44.482216152605, 0.0, -4.4482216152605), counts_per_force=123_456.0,
-                    force_unit="lbf")  # fmt: skip
+    src = FixedLoad(
+        (44.482216152605, 0.0, -4.4482216152605), counts_per_force=123_456.0, force_unit="lbf"
+    )
     box = NetFtBox(src, rdt_rate_hz=20_000)
     with served(box) as client:
         got = stream(client, 3)

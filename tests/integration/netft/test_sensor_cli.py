@@ -27,8 +27,14 @@ class Fake:
     http_port: int
 
     def args(self) -> list[str]:
-        return ["--host", self.host, "--rdt-port", str(self.rdt_port),
-                "--http-port", str(self.http_port)]  # fmt: skip
+        return [
+            "--host",
+            self.host,
+            "--rdt-port",
+            str(self.rdt_port),
+            "--http-port",
+            str(self.http_port),
+        ]
 
 
 @pytest.fixture
@@ -61,8 +67,9 @@ def cellctl(*args: str) -> subprocess.CompletedProcess[str]:
     )
 
 
-@pytest.mark.parametrize("fake", [["--drop", "3,7,8", "--duplicate", "5", "--reorder", "11"]],
-                         indirect=True)  # fmt: skip
+@pytest.mark.parametrize(
+    "fake", [["--drop", "3,7,8", "--duplicate", "5", "--reorder", "11"]], indirect=True
+)
 def test_stream_summary_counts_the_injected_loss(fake: Fake) -> None:
     run = cellctl("sensor", "stream", *fake.args(), "--seconds", "1")
     assert run.returncode == 0, run.stderr
@@ -99,8 +106,10 @@ def test_info_reads_the_calibration_and_one_reading(fake: Fake) -> None:
 def test_bias_leaves_no_residual(fake: Fake) -> None:
     run = cellctl("sensor", "bias", *fake.args())
     assert run.returncode == 0, run.stderr
-    assert re.match(r"^bias set; residual mean over \d+ records: Fx 0\.000 Fy 0\.000 Fz 0\.000 N$",
-                    run.stdout.strip())  # fmt: skip
+    assert re.match(
+        r"^bias set; residual mean over \d+ records: Fx 0\.000 Fy 0\.000 Fz 0\.000 N$",
+        run.stdout.strip(),
+    )
 
 
 @pytest.mark.parametrize("fake", [["--saturate"]], indirect=True)
@@ -111,8 +120,9 @@ def test_saturation_fails_the_stream(fake: Fake) -> None:
 
 
 def test_a_wrong_port_is_one_line_and_exit_2(fake: Fake) -> None:
-    run = cellctl("sensor", "info", "--host", fake.host, "--rdt-port", str(fake.rdt_port),
-                  "--http-port", "1")  # fmt: skip
+    run = cellctl(
+        "sensor", "info", "--host", fake.host, "--rdt-port", str(fake.rdt_port), "--http-port", "1"
+    )
     assert run.returncode == 2
     assert run.stderr.strip().count("\n") == 0 and "Traceback" not in run.stderr
     assert "netftapi2.xml" in run.stderr and "Connection refused" in run.stderr
