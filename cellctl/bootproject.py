@@ -9,7 +9,7 @@ same file, ``cellctl-boot.json`` at the root of the boot folder (UTF-8 JSON)::
       "project": "CellPlc",
       "project_version": "0.1.0",          # GVL_Ads.sVersion of the plc/ sources built
       "files": [                            # every file of the folder but the manifest,
-        {"path": "Plc/Port_851.app",        #   relative, "/"-separated, sorted by path
+        {"path": "Plc/Port_851.app",        #   relative, "/"-separated (order not significant)
          "size": 123456, "sha256": "<64 hex digits>"}
       ]
     }
