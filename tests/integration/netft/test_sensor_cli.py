@@ -40,8 +40,9 @@ class Fake:
 @pytest.fixture
 def fake(request: pytest.FixtureRequest) -> Iterator[Fake]:
     extra: list[str] = getattr(request, "param", [])
+    source = [] if "--plant" in extra else ["--load", "1.5", "-2", "-9.81"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "fakes.netft", "--load", "1.5", "-2", "-9.81", *extra],
+        [sys.executable, "-m", "fakes.netft", *source, *extra],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -128,3 +129,16 @@ def test_a_wrong_port_is_one_line_and_exit_2(fake: Fake) -> None:
     assert "netftapi2.xml" in run.stderr and "Connection refused" in run.stderr
     bad = cellctl("sensor", "stream", "--host", "127.0.0.1", "--seconds", "-1")
     assert bad.returncode == 2 and "must be > 0" in bad.stderr
+
+
+@pytest.mark.parametrize(
+    "fake", [["--plant", "--tool-mass-kg", "2", "--contact-n", "0", "5", "40"]], indirect=True
+)
+def test_stream_from_the_plant_sensor_model(fake: Fake) -> None:
+    run = cellctl("sensor", "stream", *fake.args(), "--seconds", "0.5", "--json")
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["records"] > 200 and out["lost"] == 0  # ~500 at 1 kHz; a generous bound
+    # 0.15 N of seeded white noise per axis: the mean of > 200 records is within 0.05 N
+    expected = [0.0, 5.0, 40.0 - 2.0 * 9.80665]
+    assert out["mean_force_n"] == pytest.approx(expected, abs=0.05)

@@ -191,3 +191,17 @@ def test_exact_counts_for_any_mix_of_faults(start: int, plan: list[str], swaps: 
     assert (t.lost, t.duplicates, t.reordered) == (dropped, dups, swapped)
     assert t.unique == len(plan) - dropped
     assert t.lost_against(len(plan)) == dropped
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=400))
+def test_any_datagram_decodes_or_is_refused_clearly(data: bytes) -> None:
+    try:
+        records = decode_records(data)
+    except NetFtError:
+        assert not data or len(data) % 36
+        return
+    assert len(records) == len(data) // 36
+    assert encode_records(records) == data
+    for r in records:
+        decode_status(r.status)  # every 32-bit word classifies
