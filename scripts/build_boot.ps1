@@ -7,8 +7,8 @@
     Windows only, with TwinCAT 3.1 XAE installed. Steps, each failing the script with a message:
       1. read the project version (GVL_Ads.sVersion) from the plc/ sources;
       2. open the solution in a hidden XAE shell (COM, ProgId -ProgId);
-      3. disable the test task (TIRT^TestTask) unless -WithTests: the boot project that runs the
-         cell carries no TcUnit run; -WithTests keeps it for a test target (TcUnit-Runner);
+      3. if the system has a test task (TIRT^TestTask, calling PRG_Tests), disable it unless
+         -WithTests: the boot project that runs the cell carries no TcUnit run;
       4. build the solution; any error of the error list fails the build, printed as
          FILE(LINE): MESSAGE;
       5. generate the PLC boot project (autostart) and copy the target's boot folder
@@ -16,7 +16,7 @@
       6. write -OutDir\cellctl-boot.json in the format of cellctl/bootproject.py:
          {format: "cellctl-boot/1", project, project_version, created_utc, tool,
           files: [{path (relative, "/"-separated), size, sha256 (lower-case hex)}]}.
-    The solution is closed without saving, so the test task's state in git never changes.
+    The solution is closed without saving, so the project files in git never change.
     The Linux side (cellctl/bootproject.py) verifies the same manifest before a deploy.
 
 .EXAMPLE
@@ -75,9 +75,14 @@ try {
     $dte.Solution.Open((Resolve-Path $Solution).Path)
     $sysManager = $dte.Solution.Projects.Item(1).Object   # ITcSysManager of CellCtl.tsproj
 
-    # 3. The test configuration: TestTask runs PRG_Tests only when asked for.
-    $task = $sysManager.LookupTreeItem("TIRT^$TestTask")
-    $task.Disabled = $(if ($WithTests) { 0 } else { 1 })   # DISABLED_STATE: 0 enabled, 1 disabled
+    # 3. The test configuration: a test task runs PRG_Tests only when asked for.
+    $task = $null
+    try { $task = $sysManager.LookupTreeItem("TIRT^$TestTask") } catch { }   # throws when absent
+    if ($task) {
+        $task.Disabled = $(if ($WithTests) { 0 } else { 1 })   # DISABLED_STATE: 0 on, 1 off
+    } elseif ($WithTests) {
+        Fail "-WithTests: the system has no task $TestTask calling PRG_Tests"
+    }
 
     # 4. Build; the error list holds the compiler's messages with file and line.
     $dte.Solution.SolutionBuild.Build($true)

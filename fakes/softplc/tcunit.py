@@ -178,16 +178,14 @@ def _describe(rt: Any, exc: Exception) -> str:
 
 def _run(rt: Any) -> bool:
     st = state_of(rt)
-    # a suite calling RUN() again must not recurse; once every suite has finished, TcUnit
-    # calls them no more (a test task keeps calling RUN() for as long as the PLC runs)
-    if st.current is None and not (st.suites and st.all_finished()):
+    if st.current is None:  # a suite calling RUN() again must not recurse
         _call_suites(rt, st)
     return True
 
 
 def _run_in_sequence(rt: Any) -> bool:
     st = state_of(rt)
-    if st.current is None and not (st.suites and st.all_finished()):
+    if st.current is None:
         _call_suites(rt, st, only_first_unfinished=True)
     return True
 
