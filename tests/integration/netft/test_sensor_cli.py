@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -142,3 +144,34 @@ def test_stream_from_the_plant_sensor_model(fake: Fake) -> None:
     # 0.15 N of seeded white noise per axis: the mean of > 200 records is within 0.05 N
     expected = [0.0, 5.0, 40.0 - 2.0 * 9.80665]
     assert out["mean_force_n"] == pytest.approx(expected, abs=0.05)
+
+
+def test_ctrl_c_ends_the_stream_with_a_stop_request() -> None:
+    from fakes.netft import FixedLoad, NetFtBox, NetFtServer
+
+    box = NetFtBox(FixedLoad((0.0, 0.0, 1.0)), rdt_rate_hz=1000.0)
+    with NetFtServer(box) as server:
+        host, rdt = server.rdt_address
+        args = ["--host", host, "--rdt-port", str(rdt), "--http-port", str(server.http_address[1])]
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "cellctl", "sensor", "stream", *args, "--seconds", "60"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            deadline = time.monotonic() + START_TIMEOUT_S
+            while not box.stream.active and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert box.stream.active, "cellctl never started the stream"
+            proc.send_signal(signal.SIGINT)
+            _out, err = proc.communicate(timeout=RUN_TIMEOUT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert proc.returncode == 130 and "interrupted" in err
+        deadline = time.monotonic() + 5.0
+        while box.stream.active and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert box.requests[-1] == (0, 0) and not box.stream.active  # stop, then silence
