@@ -92,12 +92,14 @@ class NetFtClient:
         self.timeout_s = timeout_s
         self.tracker = SequenceTracker()
         self.calibration: Calibration | None = None
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             # a deep buffer: a busy host must not lose records the box did send
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer_bytes)
+            # connected: the kernel delivers datagrams from the box's address only
             self._sock.connect((host, rdt_port))
         except OSError as exc:
+            self._sock.close()
             raise NetFtError(f"cannot open UDP to {host}:{rdt_port}: {exc}") from exc
 
     # -- context -------------------------------------------------------------------------------
@@ -163,7 +165,7 @@ class NetFtClient:
             return None
         except ConnectionRefusedError as exc:
             raise NetFtError(
-                f"nothing listens on UDP {self.host}:{self.rdt_port} (check --host, --rdt-port)"
+                f"nothing listens on UDP {self.host}:{self.rdt_port} (check address and port)"
             ) from exc
         now = time.monotonic_ns()
         accept = self.tracker.accept
