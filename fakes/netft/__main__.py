@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_source(args: argparse.Namespace) -> Source:
     if args.plant:
-        from fakes.plant.ftsensor import SensorParams
+        from fakes.plant import SensorParams
 
         contact = tuple(args.contact_n)
         params = SensorParams(sample_rate_hz=args.rate_hz, tool_mass_kg=args.tool_mass_kg)

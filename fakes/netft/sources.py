@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Protocol
 
-from fakes.plant.ftsensor import FtSensor, SensorParams
+from fakes.plant import FtSensor, SensorParams
 
 Counts = tuple[int, int, int, int, int, int]
 Vec3 = tuple[float, float, float]

@@ -14,7 +14,7 @@ import pytest
 
 from drivers.netft import Command, NetFtClient, Reading, StatusKind
 from fakes.netft import FixedLoad, NetFtBox, NetFtServer, PlantSensor, WireFaults
-from fakes.plant.ftsensor import SensorParams
+from fakes.plant import SensorParams
 
 DRAIN_S = 0.02  # once the fake has sent everything: the socket is empty after this long
 FORCE_ATOL_N = 1e-6  # counts are integers: 1e6 counts per N leave 1e-6 N of rounding
