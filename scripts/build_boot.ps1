@@ -34,7 +34,8 @@ param(
 $ErrorActionPreference = "Stop"
 Set-StrictMode -Version Latest
 
-function Fail([string]$Message) { Write-Error "build_boot: $Message"; exit 1 }
+# One line on stderr and exit status 1 (finally blocks still close XAE).
+function Fail([string]$Message) { [Console]::Error.WriteLine("build_boot: $Message"); exit 1 }
 
 # 1. The version, parsed as cellctl/bootproject.py parses it.
 $plcDir = Split-Path -Parent (Resolve-Path $Solution)
@@ -90,7 +91,11 @@ try {
     $items = $dte.ToolWindows.ErrorList.ErrorItems
     for ($i = 1; $i -le $items.Count; $i++) {
         $e = $items.Item($i)
-        if ($e.ErrorLevel -eq 4) { $errors += "$($e.FileName)($($e.Line)): $($e.Description)" }  # vsBuildErrorLevelHigh
+        # EnvDTE80.vsBuildErrorLevel: Low 1, Medium 2 (warnings), High 4 (errors); some COM
+        # bridges hand back the member's name instead of its value
+        if ("$($e.ErrorLevel)" -in @("4", "vsBuildErrorLevelHigh")) {
+            $errors += "$($e.FileName)($($e.Line)): $($e.Description)"
+        }
     }
     if ($errors.Count -gt 0 -or $dte.Solution.SolutionBuild.LastBuildInfo -ne 0) {
         $errors | ForEach-Object { Write-Host $_ }
