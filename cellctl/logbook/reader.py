@@ -55,6 +55,7 @@ class LogData:
     complete: bool = True
     channel_counts: dict[str, int] = field(default_factory=dict)
     chunks: int = 0
+    corrupt_chunks: int = 0  # chunks that failed their size or CRC check (not read)
 
 
 @dataclass
@@ -199,8 +200,9 @@ def _decode(raw: _Raw) -> LogData:
     samples = np.concatenate(blocks) if blocks else np.zeros(0, SAMPLE_DTYPE)
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
     return LogData(
-        samples, events, raw.metadata, names, diagnostics, raw.complete, counts, len(raw.chunks)
-    )
+        samples, events, raw.metadata, names, diagnostics, raw.complete, counts,
+        len(raw.chunks), raw.bad_chunks,
+    )  # fmt: skip
 
 
 def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> LogData:
@@ -211,6 +213,11 @@ def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> Lo
         raise LogError(
             f"{p} is truncated (its writer did not close it): run `cellctl log recover {p}` "
             "to rebuild it from its complete chunks, or pass --recover to read them as they are"
+        )
+    if raw.bad_chunks and not allow_partial:
+        raise LogError(
+            f"{p}: {raw.bad_chunks} chunk(s) fail their CRC check: run `cellctl log recover {p}` "
+            "to keep the good ones, or pass --recover to read them as they are"
         )
     try:
         return _decode(raw)
@@ -241,6 +248,7 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         "file": str(path),
         "complete": log.complete,
         "chunks": log.chunks,
+        "corrupt_chunks": log.corrupt_chunks,
         "channels": log.channel_counts,
         "samples": int(log.samples.size),
         "start_t_s": float(t[0]) if t.size else None,
@@ -273,7 +281,7 @@ def recover(
     """Rebuild a valid, indexed MCAP file at ``dst`` from the complete chunks of ``src``."""
     s = Path(src)
     raw = _walk_file(s)
-    if raw.complete:
+    if raw.complete and not raw.bad_chunks:
         raise LogError(
             f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)"
         )

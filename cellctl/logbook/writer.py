@@ -4,7 +4,9 @@ The file is written as ``<path>.partial`` and renamed to ``path`` when closed, s
 always means a complete file. Messages are gathered into chunks of at most ``chunk_duration_s``
 of log time; each finished chunk goes to the OS at once, so a writer killed with SIGKILL loses at
 most the chunk being filled (``cellctl log recover`` rebuilds the rest). Log time is PLC time
-anchored once to wall time at the first ``write_samples`` call; publish time is receive time.
+anchored once to wall time: at the first ``write_samples`` call (its receive time), or at an
+earlier event or diagnostics call that gives its PLC time (then now); publish time is receive
+time.
 The logbook is pure of the wire: it takes rows of ``cellctl.samples.SAMPLE_DTYPE`` from whoever
 produced them. Touches only ``path`` and ``<path>.partial``.
 """
@@ -89,8 +91,11 @@ class SampleFanout:
         return anchor_ns + np.round((t_s - anchor_s) * 1e9).astype(np.int64)
 
     def to_log_ns(self, t_s: float | None) -> int:
-        if t_s is None or self.anchor is None:
+        """Log time of a message at PLC time ``t_s`` (now when unknown); anchors if not yet."""
+        if t_s is None:
             return time.time_ns()
+        if self.anchor is None:
+            self.anchor = (time.time_ns(), float(t_s))
         return int(self.anchor[0] + round((t_s - self.anchor[1]) * 1e9))
 
     def derived(self, rows: np.ndarray, log_ns: np.ndarray) -> list[tuple[int, int, int, bytes]]:
@@ -168,6 +173,7 @@ class LogWriter:
         self._span: tuple[int, int] | None = None  # (min, max) log time in the open chunk
         self._seq: dict[int, int] = {}
         self.samples_written = 0
+        self._anchor_noted = False
         self.closed = False
 
     # ---- the open chunk ----
@@ -217,13 +223,7 @@ class LogWriter:
         fan = self.fanout
         if fan.anchor is None:
             fan.anchor = (int(receive_time_ns), float(rows["t_s"][0]))
-            self._file.add_metadata(
-                "cellctl.clock",
-                {
-                    "anchor_log_time_ns": str(fan.anchor[0]),
-                    "anchor_plc_time_s": repr(fan.anchor[1]),
-                },
-            )
+        self._note_anchor()
         log_ns = fan.log_times(rows["t_s"])
         i = 0
         while i < rows.size:
@@ -239,10 +239,21 @@ class LogWriter:
             i = j
         self.samples_written += rows.size
 
+    def _note_anchor(self) -> None:
+        """The clock anchor as metadata, once, so a reader can turn log times back to PLC time."""
+        if self._anchor_noted or self.fanout.anchor is None:
+            return
+        self._anchor_noted = True
+        ns, plc_s = self.fanout.anchor
+        self._file.add_metadata(
+            "cellctl.clock", {"anchor_log_time_ns": str(ns), "anchor_plc_time_s": repr(plc_s)}
+        )
+
     def write_event(
         self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
     ) -> None:
         log_ns = self.fanout.to_log_ns(t_s)
+        self._note_anchor()
         self._add_message(
             m.EVENTS, log_ns, time.time_ns(), m.encode_log(log_ns, level, message, name)
         )
@@ -251,6 +262,7 @@ class LogWriter:
         self, values: Mapping[str, float | int | str], *, t_s: float | None = None
     ) -> None:
         log_ns = self.fanout.to_log_ns(t_s)
+        self._note_anchor()
         self._add_message(m.DIAGNOSTICS, log_ns, time.time_ns(), m.encode_diagnostics(t_s, values))
 
     def close(self) -> None:
