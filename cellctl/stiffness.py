@@ -108,8 +108,10 @@ def contact_points(samples: np.ndarray) -> tuple[FloatArray, FloatArray]:
         raise UserError("the log has no contact (no normal force above 1 N) to fit a stiffness to")
     i0 = int(hits[0])
     z = samples["z"][i0:].astype(np.float64)
-    depth = z[0] - z
-    depth *= np.sign(depth[int(np.argmax(fn[i0:]))]) or 1.0  # into the surface is positive
+    # into the surface is the way the tool moved on its approach (before first contact)
+    before = samples["z"][max(0, i0 - 50) : i0 + 1]
+    into = -1.0 if before.size > 1 and float(before[-1] - before[0]) < 0.0 else 1.0
+    depth = (z - z[0]) * into
     keep = fn[i0:] > _CONTACT_FORCE_N
     return depth[keep], fn[i0:][keep]
 
@@ -133,15 +135,31 @@ def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float] | 
         return None
     xs = np.sort(x)
     candidates = np.unique(np.quantile(xs[3:-3], np.linspace(0.0, 1.0, 101)))
-    best: tuple[float, float, float, float] | None = None
+    best: tuple[float, float, Any] | None = None
     for xk in candidates:
         a = np.column_stack([np.ones_like(x), x, np.maximum(0.0, x - xk)])
         coef, *_ = scipy.linalg.lstsq(a, f)
         r = a @ coef - f
         ssr = float(r @ r)
-        if best is None or ssr < best[3]:
-            best = (float(xk), float(coef[1]), float(coef[1] + coef[2]), ssr)
-    return best
+        if best is None or ssr < best[0]:
+            best = (ssr, float(xk), coef)
+    assert best is not None
+    _ssr, xk0, (b0, k1, dk) = best
+    # refine knee and slopes together around the grid's best (the grid is 1 % of the range)
+    scale = float(np.max(np.abs(x))) or 1.0
+    xs = x / scale
+
+    def residual(p: FloatArray) -> FloatArray:
+        return np.asarray(p[0] + p[1] * xs + p[2] * np.maximum(0.0, xs - p[3]) - f)
+
+    res = least_squares(residual, x0=[b0, k1 * scale, dk * scale, xk0 / scale])
+    _b, k1s, dks, xks = res.x
+    return (
+        float(xks * scale),
+        float(k1s / scale),
+        float((k1s + dks) / scale),
+        float(res.fun @ res.fun),
+    )
 
 
 def fit(
