@@ -74,8 +74,8 @@ class LiveView:
         samples = self._channels[m.SAMPLES]
         for i in range(rows.size):
             samples.log(payloads[i].tobytes(), log_time=int(log_ns[i]))
-        for channel, t, _seq, data in fan.derived(rows, log_ns):
-            self._channels[channel].log(data, log_time=t)
+        for channel, i, data in fan.derived(rows, log_ns):
+            self._channels[channel].log(data, log_time=int(log_ns[i]))
 
     def write_event(
         self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None

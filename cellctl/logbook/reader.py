@@ -31,7 +31,6 @@ from cellctl.logbook.schema import (
     sample_message_class,
     valid_records,
 )
-from cellctl.samples import SAMPLE_DTYPE
 
 _RUN_CHECK = 4096  # records checked at once for a run of fixed-layout samples
 
@@ -162,13 +161,14 @@ def _decode(raw: _Raw) -> LogData:
     sample_cid = _sample_channel(raw)
     topics = {cid: topic for cid, (_s, topic, _e) in raw.channels.items()}
     counts = dict.fromkeys(topics.values(), 0)
-    blocks: list[np.ndarray] = []
+    blocks: list[np.ndarray] = []  # decoded rows of other writers' encodings
+    runs: list[bytes] = []  # raw fixed-layout sample records, decoded in one go at the end
     others: list[tuple[int, bytes]] = []
     slow_class: Any = None
     for data in [*raw.chunks, *raw.loose]:
         for cid, (_pos, item) in _records(data, sample_cid):
             if isinstance(item, np.ndarray):
-                blocks.append(decode_records(item))
+                runs.append(item.tobytes())
                 counts[topics[cid]] += item.shape[0]
                 continue
             counts[topics.get(cid, f"channel {cid}")] = (
@@ -197,7 +197,10 @@ def _decode(raw: _Raw) -> LogData:
         elif topics.get(cid) == "/cell/diagnostics":
             diagnostics.append({"log_time_ns": log_ns, **json.loads(payload)})
     events.sort(key=lambda e: e.log_time_ns)
-    samples = np.concatenate(blocks) if blocks else np.zeros(0, SAMPLE_DTYPE)
+    samples = decode_records(np.frombuffer(b"".join(runs), dtype=RECORD_DTYPE))
+    if blocks:  # the generic path's rows (rare): merged in log order by PLC time
+        samples = np.concatenate([samples, *blocks])
+        samples = samples[np.argsort(samples["t_s"], kind="stable")]
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
     return LogData(
         samples, events, raw.metadata, names, diagnostics, raw.complete, counts,

@@ -107,7 +107,7 @@ _TAG_FIELDS = [name for name in RECORD_DTYPE.names or () if name.startswith("tag
 
 
 def encode_records(
-    rows: np.ndarray, channel_id: int, log_time_ns: np.ndarray, publish_time_ns: int
+    rows: np.ndarray, channel_id: int, log_time_ns: np.ndarray, publish_time_ns: np.ndarray | int
 ) -> np.ndarray:
     """MCAP Message records, one per row, as a packed array: ``.tobytes()`` is the wire form."""
     out = np.empty(rows.shape[0], dtype=RECORD_DTYPE)
@@ -129,13 +129,24 @@ def decode_records(records: np.ndarray) -> np.ndarray:
     return rows
 
 
+def _constant_bytes() -> tuple[np.ndarray, np.ndarray]:
+    """Byte positions in a record that every sample record shares (opcode, length, tags)."""
+    names = ["opcode", "length", *_TAG_FIELDS]
+    fields: dict[str, Any] = dict(RECORD_DTYPE.fields or {})
+    positions = np.concatenate(
+        [np.arange(fields[n][1], fields[n][1] + fields[n][0].itemsize) for n in names]
+    )
+    return positions, _TEMPLATE.view(np.uint8)[positions]
+
+
+_CONST_POS, _CONST_BYTES = _constant_bytes()
+
+
 def valid_records(records: np.ndarray, channel_id: int) -> np.ndarray:
     """Mask of the records that are fixed-layout sample messages of ``channel_id``."""
-    ok = (records["opcode"] == MESSAGE_OPCODE) & (records["length"] == RECORD_BYTES - 9)
-    ok &= records["channel_id"] == channel_id
-    for name in _TAG_FIELDS:
-        ok &= np.all(records[name] == _TEMPLATE[name][0], axis=-1)
-    ok &= records["v_contact"] <= 1
+    raw = records.view(np.uint8).reshape(records.shape[0], RECORD_BYTES)
+    ok = np.all(raw[:, _CONST_POS] == _CONST_BYTES, axis=1)
+    ok &= (records["channel_id"] == channel_id) & (records["v_contact"] <= 1)
     return np.asarray(ok, dtype=bool)
 
 

@@ -98,9 +98,9 @@ class SampleFanout:
             self.anchor = (time.time_ns(), float(t_s))
         return int(self.anchor[0] + round((t_s - self.anchor[1]) * 1e9))
 
-    def derived(self, rows: np.ndarray, log_ns: np.ndarray) -> list[tuple[int, int, int, bytes]]:
-        """(channel, log time, sequence, data) of the state and tool messages of ``rows``."""
-        out: list[tuple[int, int, int, bytes]] = []
+    def derived(self, rows: np.ndarray, log_ns: np.ndarray) -> list[tuple[int, int, bytes]]:
+        """(channel, row index, data) of the state and tool messages of ``rows``, in order."""
+        out: list[tuple[int, int, bytes]] = []
         state, contact = rows["state"].astype(np.int64), rows["contact"]
         changed = np.ones(rows.size, dtype=bool)
         changed[1:] = (state[1:] != state[:-1]) | (contact[1:] != contact[:-1])
@@ -112,7 +112,7 @@ class SampleFanout:
             data = m.encode_state(
                 int(rows["cycle"][i]), float(rows["t_s"][i]), s, name, bool(contact[i])
             )
-            out.append((m.STATE, int(log_ns[i]), int(rows["cycle"][i]), data))
+            out.append((m.STATE, int(i), data))
         self._last = (int(state[-1]), bool(contact[-1]))
         bucket = np.floor(rows["t_s"] / m.TOOL_PERIOD_S + 1e-6).astype(np.int64)
         new = np.ones(rows.size, dtype=bool)
@@ -124,7 +124,7 @@ class SampleFanout:
         for i in np.flatnonzero(new):
             t = int(log_ns[i])
             data = self.tool.encode(t, float(x[i]), float(y[i]), float(z[i]))
-            out.append((m.TOOL, t, int(rows["cycle"][i]), data))
+            out.append((m.TOOL, int(i), data))
         return out
 
 
@@ -167,9 +167,11 @@ class LogWriter:
         for name, entries in metadata.items():
             self._file.add_metadata(name, {str(k): str(v) for k, v in entries.items()})
         self.fanout = SampleFanout(state_names)
-        self._pieces: list[bytes] = []
-        self._size = 0
-        self._index: dict[int, tuple[list[np.ndarray], list[np.ndarray]]] = {}
+        # the open chunk: sample rows (encoded in one go when the chunk ends) and other messages
+        self._rows: list[bytes] = []  # raw SAMPLE_DTYPE rows (joined bytes beat np.concatenate)
+        self._rows_log_ns: list[np.ndarray] = []
+        self._rows_publish_ns: list[tuple[int, int]] = []  # (rows, receive time) per batch
+        self._messages: list[tuple[int, int, bytes]] = []  # (channel, log time, record)
         self._span: tuple[int, int] | None = None  # (min, max) log time in the open chunk
         self._seq: dict[int, int] = {}
         self.samples_written = 0
@@ -177,19 +179,12 @@ class LogWriter:
         self.closed = False
 
     # ---- the open chunk ----
-    def _fits(self, t0_ns: int, t1_ns: int) -> bool:
+    def _fits(self, t_ns: int) -> bool:
         if self._span is None:
             return True
-        lo, hi = min(self._span[0], t0_ns), max(self._span[1], t1_ns)
-        return hi - lo < self._chunk_ns
+        return max(self._span[1], t_ns) - min(self._span[0], t_ns) < self._chunk_ns
 
-    def _add(self, channel: int, data: bytes, times: np.ndarray, offsets: np.ndarray) -> None:
-        times_list, offsets_list = self._index.setdefault(channel, ([], []))
-        times_list.append(times)
-        offsets_list.append(offsets + self._size)
-        self._pieces.append(data)
-        self._size += len(data)
-        lo, hi = int(times.min()), int(times.max())
+    def _widen(self, lo: int, hi: int) -> None:
         self._span = (
             (lo, hi) if self._span is None else (min(self._span[0], lo), max(self._span[1], hi))
         )
@@ -197,23 +192,50 @@ class LogWriter:
     def _add_message(
         self, channel: int, log_ns: int, publish_ns: int, data: bytes, seq: int | None = None
     ) -> None:
-        if not self._fits(log_ns, log_ns):
+        if not self._fits(log_ns):
             self._finish_chunk()
         if seq is None:
             seq = self._seq.get(channel, 0)
             self._seq[channel] = seq + 1
         rec = message_record(channel, seq & 0xFFFFFFFF, log_ns, publish_ns, data)
-        self._add(channel, rec, np.array([log_ns], np.int64), np.zeros(1, np.int64))
+        self._messages.append((channel, log_ns, rec))
+        self._widen(log_ns, log_ns)
 
     def _finish_chunk(self) -> None:
-        if not self._pieces:
+        """Encode the open chunk (samples first, one run; then the other messages) and write it."""
+        pieces: list[bytes] = []
+        index: dict[int, tuple[list[int], list[int]]] = {}
+        size = 0
+        if self._rows:
+            rows = np.frombuffer(b"".join(self._rows), dtype=SAMPLE_DTYPE)
+            log_ns = np.concatenate(self._rows_log_ns)
+            counts, stamps = zip(*self._rows_publish_ns, strict=True)
+            publish_ns = np.repeat(np.array(stamps, np.int64), counts)
+            pieces.append(encode_records(rows, m.SAMPLES, log_ns, publish_ns).tobytes())
+            size = len(pieces[0])
+            for channel, i, data in self.fanout.derived(rows, log_ns):
+                t = int(log_ns[i])
+                rec = message_record(channel, int(rows["cycle"][i]), t, int(publish_ns[i]), data)
+                self._messages.append((channel, t, rec))
+        for channel, t, rec in self._messages:
+            times, offsets = index.setdefault(channel, ([], []))
+            times.append(t)
+            offsets.append(size)
+            pieces.append(rec)
+            size += len(rec)
+        if not pieces:
             return
-        index = {
-            ch: (np.concatenate(ts).astype(np.uint64), np.concatenate(offs).astype(np.uint64))
-            for ch, (ts, offs) in self._index.items()
+        arrays = {
+            ch: (np.array(t, np.uint64), np.array(o, np.uint64)) for ch, (t, o) in index.items()
         }
-        self._file.write_chunk(b"".join(self._pieces), index)
-        self._pieces, self._size, self._index, self._span = [], 0, {}, None
+        if self._rows:
+            arrays[m.SAMPLES] = (
+                log_ns.astype(np.uint64),
+                np.arange(rows.size, dtype=np.uint64) * RECORD_BYTES,
+            )
+        self._file.write_chunk(b"".join(pieces), arrays)
+        self._rows, self._rows_log_ns, self._rows_publish_ns = [], [], []
+        self._messages, self._span = [], None
 
     # ---- LogSink ----
     def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None:
@@ -227,15 +249,14 @@ class LogWriter:
         log_ns = fan.log_times(rows["t_s"])
         i = 0
         while i < rows.size:
-            if not self._fits(int(log_ns[i]), int(log_ns[i])):
+            if not self._fits(int(log_ns[i])):
                 self._finish_chunk()
             lo = int(log_ns[i]) if self._span is None else min(self._span[0], int(log_ns[i]))
             j = i + max(1, int(np.searchsorted(log_ns[i:], lo + self._chunk_ns, side="left")))
-            block = encode_records(rows[i:j], m.SAMPLES, log_ns[i:j], int(receive_time_ns))
-            offsets = np.arange(j - i, dtype=np.int64) * RECORD_BYTES
-            self._add(m.SAMPLES, block.tobytes(), log_ns[i:j], offsets)
-            for channel, t, seq, data in fan.derived(rows[i:j], log_ns[i:j]):
-                self._add_message(channel, t, int(receive_time_ns), data, seq)
+            self._rows.append(rows[i:j].tobytes())  # a copy: the caller may reuse its buffer
+            self._rows_log_ns.append(log_ns[i:j])
+            self._rows_publish_ns.append((j - i, int(receive_time_ns)))
+            self._widen(int(log_ns[i:j].min()), int(log_ns[i:j].max()))
             i = j
         self.samples_written += rows.size
 

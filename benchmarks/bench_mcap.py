@@ -1,0 +1,124 @@
+"""Logbook speed: MCAP write and read+metrics throughput in samples/s, against the generic path.
+
+Cases, all in one run so the ratios compare like with like:
+- ``write``: ``LogWriter`` on 1 kHz pass rows in batches of ``--batch`` (as the stream hands them
+  over), with the derived /cell/state and /cell/tool messages and 1 Hz diagnostics (goal
+  >= 200 000 samples/s);
+- ``read+metrics``: ``read_log`` plus ``replay.passes`` (goal >= 150 000 samples/s);
+- ``generic write`` / ``generic read``: mcap's ``Writer`` with one protobuf message object per
+  sample and mcap's reader with mcap-protobuf-support's decoder (on fewer samples: slower);
+plus the file size per sample. Writes to a temporary directory only.
+
+    python benchmarks/bench_mcap.py [--samples 500000] [--batch 100] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.decoder import DecoderFactory
+
+from cellctl import replay
+from cellctl.logbook import LogWriter, read_log
+from cellctl.logbook.schema import SAMPLE_SCHEMA_DATA, SAMPLE_SCHEMA_NAME, sample_message_class
+from cellctl.samples import SAMPLE_DTYPE
+from tests.unit.logbook.synth import F_D_N, STATE_NAMES, pass_rows
+
+
+def rows_for(n: int) -> np.ndarray:
+    """``n`` rows of back-to-back synthetic passes (5 s each), cycles and times continuous."""
+    one = pass_rows()
+    reps = -(-n // one.size)
+    rows = np.concatenate([one] * reps)[:n]
+    rows["cycle"] = np.arange(n, dtype=np.uint32)
+    rows["t_s"] = np.arange(n) * 1e-3
+    return rows
+
+
+def bench_write(path: Path, rows: np.ndarray, batch: int) -> float:
+    t0 = time.perf_counter()
+    meta = {"params": {"fForceDesired": repr(F_D_N)}}
+    with LogWriter(path, metadata=meta, state_names=STATE_NAMES) as w:
+        receive_ns = time.time_ns()
+        for k, i in enumerate(range(0, rows.size, batch)):
+            w.write_samples(rows[i : i + batch], receive_ns + k * 100_000)
+            if (i // 1000) != ((i + batch) // 1000):
+                w.write_diagnostics({"rate_hz": 1000.0, "lost": 0}, t_s=float(rows["t_s"][i]))
+    return rows.size / (time.perf_counter() - t0)
+
+
+def bench_read_metrics(path: Path) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    log = read_log(path)
+    results = replay.passes(log)
+    return log.samples.size / (time.perf_counter() - t0), len(results)
+
+
+def bench_generic(path: Path, rows: np.ndarray) -> tuple[float, float]:
+    cls = sample_message_class()
+    names = SAMPLE_DTYPE.names or ()
+    t0 = time.perf_counter()
+    with path.open("wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD)
+        w.start()
+        sid = w.register_schema(SAMPLE_SCHEMA_NAME, "protobuf", SAMPLE_SCHEMA_DATA)
+        cid = w.register_channel("/cell/samples", "protobuf", sid)
+        base = time.time_ns()
+        for row in rows.tolist():
+            msg = cls(**dict(zip(names, row, strict=True)))
+            t = base + int(row[1] * 1e9)
+            w.add_message(cid, t, msg.SerializeToString(), t)
+        w.finish()
+    write = rows.size / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    with path.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        fz = [d.fn for _s, _c, _m, d in reader.iter_decoded_messages()]
+    read = len(fz) / (time.perf_counter() - t0)
+    return write, read
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=500_000)
+    ap.add_argument("--batch", type=int, default=100, help="rows per write_samples call")
+    ap.add_argument("--generic-samples", type=int, default=50_000)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    rows = rows_for(args.samples)
+    out: dict[str, Any] = {"samples": args.samples, "batch": args.batch}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.mcap"
+        out["write_samples_per_s"] = bench_write(path, rows, args.batch)
+        out["bytes_per_sample"] = path.stat().st_size / rows.size
+        out["read_metrics_samples_per_s"], out["passes"] = bench_read_metrics(path)
+        gw, gr = bench_generic(Path(tmp) / "generic.mcap", rows[: args.generic_samples])
+        out["generic_write_samples_per_s"], out["generic_read_samples_per_s"] = gw, gr
+    out["write_vs_generic"] = out["write_samples_per_s"] / gw
+    out["read_vs_generic"] = out["read_metrics_samples_per_s"] / gr
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"write:         {out['write_samples_per_s']:>10.0f} samples/s (goal >= 200000), "
+          f"{out['bytes_per_sample']:.1f} B/sample, batches of {args.batch}")  # fmt: skip
+    print(f"read+metrics:  {out['read_metrics_samples_per_s']:>10.0f} samples/s (goal >= 150000), "
+          f"{out['passes']} passes")  # fmt: skip
+    print(f"generic write: {gw:>10.0f} samples/s  (fast path {out['write_vs_generic']:.1f}x)")
+    print(f"generic read:  {gr:>10.0f} samples/s  (fast path {out['read_vs_generic']:.1f}x)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""The log commands as a user runs them: ``cellctl replay``, ``log info``, ``log recover``,
+``stiffness fit``, each in a subprocess; user errors end in one line on stderr and status 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO
+from tests.unit.logbook.conftest import write_rows
+from tests.unit.logbook.synth import two_passes
+
+TABLE1 = REPO / "tests" / "fixtures" / "stiffness" / "table1.csv"
+
+
+def cellctl(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "cellctl", *map(str, args)],
+        cwd=REPO, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_rows(tmp_path_factory.mktemp("cli") / "pass.mcap", two_passes())
+
+
+def test_replay_json_plot_and_csv(log: Path, tmp_path: Path) -> None:
+    png, out = tmp_path / "fig.png", tmp_path / "s.csv"
+    r = cellctl("replay", log, "--json", "--plot", png, "--csv", out)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["samples"] == 9995 and result["lost_samples"] == 5
+    p1, p2 = result["passes"]
+    assert p1["contact_time_s"] == 0.5 and p1["peak_force_n"] == 20.0
+    assert p1["settle_after_contact_s"] == 0.11 and p1["liftoffs"] == 1
+    assert p1["sustained_oscillation"] is False and p2["sustained_oscillation"] is True
+    assert p2["lost_samples"] == 5
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert len(out.read_text().splitlines()) == 9996
+
+
+def test_replay_text(log: Path) -> None:
+    r = cellctl("replay", log)
+    assert r.returncode == 0, r.stderr
+    assert "2 pass(es)" in r.stdout and "peak_force_n = 20.0" in r.stdout
+
+
+def test_log_info(log: Path) -> None:
+    r = cellctl("log", "info", log, "--json")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["complete"] is True and info["gaps"] == [{"after_cycle": 7999, "missing": 5}]
+    assert info["metadata"]["params"] == {"fForceDesired": "10.0"}
+    text = cellctl("log", "info", log).stdout
+    assert "complete" in text and "/cell/samples: 9995 messages" in text
+
+
+def test_truncated_log_recover_and_replay(log: Path, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mcap"
+    data = log.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    r = cellctl("replay", cut)
+    assert r.returncode == 2 and "log recover" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert cellctl("replay", cut, "--recover").returncode == 0
+    assert "PARTIAL" in cellctl("log", "info", cut).stdout
+    fixed = tmp_path / "fixed.mcap"
+    r = cellctl("log", "recover", cut, "-o", fixed)
+    assert r.returncode == 0, r.stderr
+    assert "recovered" in r.stdout
+    assert json.loads(cellctl("log", "info", fixed, "--json").stdout)["complete"] is True
+
+
+def test_stiffness_fit_on_table1() -> None:
+    r = cellctl("stiffness", "fit", TABLE1)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("k_e = 19163 N/m ± 156 N/m")
+    assert "knee at 3.20 mm" in r.stdout
+    fit = json.loads(cellctl("stiffness", "fit", TABLE1, "--json").stdout)
+    assert abs(fit["k_e_n_per_m"] - 19163) < 0.01 * 19163
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        (("replay", "missing.mcap"), "no such log"),
+        (("replay", TABLE1), "not an MCAP file"),
+        (("log", "info", "missing.mcap"), "no such log"),
+        (("log", "recover", TABLE1), "not an MCAP file"),
+        (("stiffness", "fit", "missing.csv"), "no such file"),
+    ],
+)
+def test_user_errors_are_one_line_and_status_2(args: tuple[str | Path, ...], match: str) -> None:
+    r = cellctl(*args)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and match in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_csv_header(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("depth,newton\n1,2\n")
+    r = cellctl("stiffness", "fit", bad)
+    assert r.returncode == 2 and "x_mm or penetration_m" in r.stderr
+
+
+def test_recover_of_a_complete_log_is_refused(log: Path, tmp_path: Path) -> None:
+    r = cellctl("log", "recover", log, "-o", tmp_path / "x.mcap")
+    assert r.returncode == 2 and "needs no recovery" in r.stderr
