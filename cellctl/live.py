@@ -9,6 +9,7 @@ through it, paced by PLC time. Touches only its listening socket.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -18,13 +19,24 @@ import numpy as np
 import structlog
 
 from cellctl.errors import UserError
-from cellctl.logbook import LogData
+from cellctl.logbook import LogData, LogSink
 from cellctl.logbook import messages as m
 from cellctl.logbook.schema import RECORD_BYTES, RECORD_HEADER_BYTES, encode_records
 from cellctl.logbook.writer import SampleFanout, check_rows
 
 LIVE_HOST = "127.0.0.1"
 _log = structlog.get_logger(__name__)
+
+
+class _Subscriptions:
+    """foxglove-sdk server listener: notes when a client subscribes to /cell/samples."""
+
+    def __init__(self) -> None:
+        self.samples = threading.Event()
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        if channel.topic == "/cell/samples":
+            self.samples.set()
 
 
 class LiveView:
@@ -34,9 +46,14 @@ class LiveView:
         self, *, state_names: Mapping[int, str], port: int = 8765, name: str = "cellctl"
     ) -> None:
         self._context = foxglove.Context()
+        self._subscriptions = _Subscriptions()
         try:
             self.server = foxglove.start_server(
-                name=name, host=LIVE_HOST, port=port, context=self._context
+                name=name,
+                host=LIVE_HOST,
+                port=port,
+                context=self._context,
+                server_listener=self._subscriptions,  # type: ignore[arg-type]
             )
         except Exception as exc:  # the SDK raises its own error type for a busy port
             raise UserError(
@@ -60,6 +77,10 @@ class LiveView:
     @property
     def url(self) -> str:
         return f"ws://{LIVE_HOST}:{self.port}"
+
+    def wait_for_subscriber(self, timeout_s: float) -> bool:
+        """Block until a client subscribes to /cell/samples or ``timeout_s`` passes."""
+        return self._subscriptions.samples.wait(timeout_s)
 
     def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None:
         check_rows(rows)
@@ -99,11 +120,24 @@ class LiveView:
 
 
 def replay_live(
-    log: LogData, *, port: int = 8765, speed: float = 1.0, batch_s: float = 0.01
+    log: LogData,
+    *,
+    port: int = 8765,
+    speed: float = 1.0,
+    wait_s: float = 0.0,
+    sink: LogSink | None = None,
+    batch_s: float = 0.01,
 ) -> None:
-    """Play ``log`` through a live view at ``speed`` x PLC time, then stop serving."""
-    view = LiveView(state_names=log.state_names, port=port)
-    _log.info("live view", url=view.url, samples=int(log.samples.size), speed=speed)
+    """Play ``log`` at ``speed`` x PLC time through a live view (or ``sink``), then close it.
+
+    With ``wait_s``, waits that long at most for a client to subscribe before playing.
+    """
+    if sink is None:
+        view = LiveView(state_names=log.state_names, port=port)
+        _log.info("live view", url=view.url, samples=int(log.samples.size), speed=speed)
+        if wait_s > 0 and not view.wait_for_subscriber(wait_s):
+            _log.info("no client subscribed yet; playing anyway", waited_s=wait_s)
+        sink = view
     try:
         s = log.samples
         if s.size == 0:
@@ -117,14 +151,16 @@ def replay_live(
         for j in [*cuts.tolist(), s.size]:
             if j <= i:
                 continue
-            view.write_samples(s[i:j], time.time_ns())
             while ei < len(events) and (events[ei].t_s or 0.0) <= t[j - 1]:
                 e = events[ei]
-                view.write_event(e.level, e.message, e.name, t_s=e.t_s)
+                sink.write_event(e.level, e.message, e.name, t_s=e.t_s)
                 ei += 1
+            sink.write_samples(s[i:j], time.time_ns())
             i = j
             delay = (float(t[j - 1]) - start_plc) / speed - (time.monotonic() - start_wall)
             if delay > 0:
                 time.sleep(delay)
+        for e in events[ei:]:
+            sink.write_event(e.level, e.message, e.name, t_s=e.t_s)
     finally:
-        view.close()
+        sink.close()

@@ -53,7 +53,7 @@ def _replay(args: argparse.Namespace) -> int:
     if args.live:
         from cellctl.live import replay_live
 
-        replay_live(log, port=args.port, speed=args.speed)
+        replay_live(log, port=args.port, speed=args.speed, wait_s=args.wait)
     return 0
 
 
@@ -132,6 +132,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--live", action="store_true", help="serve the log on a Foxglove WebSocket")
     p.add_argument("--port", type=int, default=8765, help="live view port on 127.0.0.1 (0: any)")
     p.add_argument("--speed", type=_positive, default=1.0, help="live replay speed (x real time)")
+    p.add_argument(
+        "--wait", type=float, default=60.0, metavar="S",
+        help="with --live: wait up to S s for Foxglove to subscribe before playing",
+    )  # fmt: skip
     p.set_defaults(func=_replay)
 
     log = sub.add_parser("log", help="inspect or recover an MCAP log")

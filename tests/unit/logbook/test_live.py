@@ -21,7 +21,8 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from websockets.sync.client import ClientConnection, connect
 
 from cellctl.errors import UserError
-from cellctl.live import LiveView
+from cellctl.live import LiveView, replay_live
+from cellctl.logbook import read_log
 from tests.unit.logbook.synth import STATE_NAMES, pass_rows
 
 _TIMEOUT_S = 10.0
@@ -70,6 +71,7 @@ def test_a_client_sees_the_channels_and_decodes_samples_and_events(view: LiveVie
         assert samples["encoding"] == "protobuf" and samples["schemaName"] == "cellctl.Sample"
         subs = [{"id": 1, "channelId": samples["id"]}, {"id": 2, "channelId": events["id"]}]
         ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        assert view.wait_for_subscriber(_TIMEOUT_S)
         # the protocol does not acknowledge a subscription: probe until data flows
         probe = pass_rows(cycle0=100_000)[:1]
         deadline = time.monotonic() + _TIMEOUT_S
@@ -105,3 +107,37 @@ def test_a_client_sees_the_channels_and_decodes_samples_and_events(view: LiveVie
 def test_a_busy_port_is_a_user_error(view: LiveView) -> None:
     with pytest.raises(UserError, match="another --port"):
         LiveView(state_names=STATE_NAMES, port=view.port)
+
+
+class _Recorder:
+    """A LogSink that keeps what it is given."""
+
+    def __init__(self) -> None:
+        self.rows: list[np.ndarray] = []
+        self.events: list[tuple[str, str, float | None]] = []
+        self.closed = False
+
+    def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None:
+        self.rows.append(rows.copy())
+
+    def write_event(
+        self, level: str, message: str, name: str = "cellctl", *, t_s: float | None = None
+    ) -> None:
+        self.events.append((level, message, t_s))
+
+    def write_diagnostics(self, values: Any, *, t_s: float | None = None) -> None:
+        raise AssertionError("replay does not invent diagnostics")
+
+    def close(self) -> None:
+        self.closed = True
+
+
+def test_replay_plays_every_sample_and_event_in_order(pass_log: Any) -> None:
+    log = read_log(pass_log)
+    rec = _Recorder()
+    replay_live(log, speed=1e6, sink=rec)
+    played = np.concatenate(rec.rows)
+    assert np.array_equal(played, log.samples)
+    assert max(r.size for r in rec.rows) <= 11  # 10 ms batches at 1 kHz
+    assert [e[1] for e in rec.events] == ["pass start", "pass end"]
+    assert rec.closed
