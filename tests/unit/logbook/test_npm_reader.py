@@ -1,7 +1,7 @@
 """The logbook read by @mcap/core, the TypeScript MCAP reader Foxglove itself uses (via node).
 
-Needs ``node`` and ``npm ci`` in tests/unit/logbook/js (``.ci/run`` does it); skipped, and said so,
-when either is missing.
+Needs ``node`` and ``npm ci`` in tests/unit/logbook/js (``.ci/run`` does it); skipped, and said
+so, when either is missing.
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ from typing import Any
 import pytest
 
 from cellctl.logbook import log_info
-from tests.conftest import REPO
 
 JS = Path(__file__).resolve().parent / "js"
 NODE = shutil.which("node")
