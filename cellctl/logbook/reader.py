@@ -75,6 +75,12 @@ def _load(path: Path) -> bytes:
     try:
         return path.read_bytes()
     except FileNotFoundError:
+        partial = path.with_name(path.name + ".partial")
+        if partial.exists():
+            raise LogError(
+                f"{path} was never closed, only {partial} exists (its writer was stopped): "
+                f"run `cellctl log recover {partial}`"
+            ) from None
         raise LogError(f"no such log: {path}; check the path (cellctl writes FILE.mcap)") from None
     except IsADirectoryError:
         raise LogError(f"{path} is a directory, not an MCAP log") from None
@@ -283,6 +289,8 @@ def recover(
 ) -> dict[str, Any]:
     """Rebuild a valid, indexed MCAP file at ``dst`` from the complete chunks of ``src``."""
     s = Path(src)
+    if not s.exists() and s.with_name(s.name + ".partial").exists():
+        s = s.with_name(s.name + ".partial")  # the name the pass was given; its writer died
     raw = _walk_file(s)
     if raw.complete and not raw.bad_chunks:
         raise LogError(

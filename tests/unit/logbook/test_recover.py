@@ -84,6 +84,16 @@ def test_default_output_drops_the_partial_suffix(
         recover(copy)  # nothing is overwritten
 
 
+def test_the_final_name_points_at_the_partial(partial: tuple[Path, float], tmp_path: Path) -> None:
+    path, _ = partial
+    (tmp_path / "run.mcap.partial").write_bytes(path.read_bytes())
+    with pytest.raises(LogError, match=r"never closed.*log recover .*run\.mcap\.partial"):
+        read_log(tmp_path / "run.mcap")
+    result = recover(tmp_path / "run.mcap")
+    assert result["output"] == str(tmp_path / "run.mcap")
+    assert read_log(tmp_path / "run.mcap").complete
+
+
 def test_a_file_torn_inside_a_chunk(pass_log: Path, tmp_path: Path) -> None:
     data = pass_log.read_bytes()
     torn = tmp_path / "torn.mcap"
