@@ -129,8 +129,11 @@ def _affine(x: FloatArray, f: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.array([res.x[0] / scale, res.x[1]]), np.array([std[0] / scale, std[1]])
 
 
-def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float] | None:
-    """Best continuous two-slope fit: (knee x, slope below, slope above, SSR); None if too few."""
+def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float, float] | None:
+    """Best continuous two-slope fit, None with too few points.
+
+    Returns (knee x, x of zero force on the softer slope, slope below, slope above, SSR).
+    """
     if x.size < _HINGE_MIN_POINTS:
         return None
     xs = np.sort(x)
@@ -153,10 +156,12 @@ def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float] | 
         return np.asarray(p[0] + p[1] * xs + p[2] * np.maximum(0.0, xs - p[3]) - f)
 
     res = least_squares(residual, x0=[b0, k1 * scale, dk * scale, xk0 / scale])
-    _b, k1s, dks, xks = res.x
+    b, k1s, dks, xks = res.x
+    k_below = float(k1s / scale)
     return (
         float(xks * scale),
-        float(k1s / scale),
+        float(-b / k_below) if k_below else float(np.min(x)),
+        k_below,
         float((k1s + dks) / scale),
         float(res.fun @ res.fun),
     )
@@ -178,11 +183,12 @@ def fit(
     knee: Knee | None = None
     line_ssr = float(np.sum((k * x_m + b - f_n) ** 2))
     hinge = _hinge(x_m, f_n)
-    if hinge is not None and hinge[3] * _HINGE_GAIN < line_ssr and hinge[1] < hinge[2]:
-        xk, k_below, _k_above, _ssr = hinge
-        above = x_m >= xk
+    if hinge is not None and hinge[4] * _HINGE_GAIN < line_ssr and 0 < hinge[2] < hinge[3]:
+        x_knee, x_zero, k_below, _k_above, _ssr = hinge
+        above = x_m >= x_knee
         (k, b), (k_std, b_std) = _affine(x_m[above], f_n[above])
-        knee = Knee(xk, k_below, "in data")
+        # its depth from where the softer part meets zero force: the surface, for a contact log
+        knee = Knee(x_knee - x_zero, k_below, "in data")
     elif not from_contact and b < -_INTERCEPT_SIGMAS * b_std:
         x_first = float(np.min(x_m))
         if 0.0 < -b / k < x_first:  # zero force short of the first point: softer before it

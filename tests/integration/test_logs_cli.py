@@ -111,3 +111,59 @@ def test_bad_csv_header(tmp_path: Path) -> None:
 def test_recover_of_a_complete_log_is_refused(log: Path, tmp_path: Path) -> None:
     r = cellctl("log", "recover", log, "-o", tmp_path / "x.mcap")
     assert r.returncode == 2 and "needs no recovery" in r.stderr
+
+
+@pytest.mark.slow
+def test_a_simulated_pass_on_the_table1_knee_logged_replayed_and_fitted(tmp_path: Path) -> None:
+    """The PLC program on the soft PLC, the fast cell with the Table I knee, F_d = 30 N: its
+    samples logged, then replayed and fitted by the CLI like any contact log."""
+    import numpy as np
+
+    from cellctl.logbook import LogWriter
+    from cellctl.metrics import contact_metrics
+    from cellctl.samples import SAMPLE_DTYPE, SAMPLE_FIELDS
+    from fakes.cell import Cell
+    from scripts import cell_driver as cd
+
+    scenario = {"name": "knee", "surface_offset_mm": 0.0, "start_height_mm": 100.0, "seed": 3,
+                "knee": True, "stiffness_n_per_m": 19163.0}  # fmt: skip
+    sim = {"plant": "fast-cell", "scenario": scenario, "plc_project": str(cd.PLC_PROJECT),
+           "io_map": cd.IO_MAP}  # fmt: skip
+    drv = cd.CellDriver(
+        Cell.from_config(sim, base_dir=cd.CONFIG_DIR, runtime=cd.take_fresh_runtime())
+    )
+    params = {**cd.load_preset("guarded-fast-cell"), "fForceDesired": 30.0}
+    drv.commit_params(params)
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv.start_recording()
+    drv.request("START_PASS")
+    drv.run_for(4.0)
+    drv.drain()
+    raw = drv._samples  # the ST_Sample records as read from the ring buffer
+    rows = np.zeros(len(raw), SAMPLE_DTYPE)
+    for name, member in SAMPLE_FIELDS.items():
+        rows[name] = [s[member] for s in raw]
+    # the state names as the PLC declares them (what the supervisor passes as state_names)
+    names = {v: k for k, v in drv._enums["E_CellState"].items()}
+    path = tmp_path / "knee.mcap"
+    meta = {"params": {k: str(v) for k, v in params.items()}, "plant": {"name": "fast-cell"}}
+    with LogWriter(path, metadata=meta, state_names=names) as w:
+        for i in range(0, rows.size, 50):
+            w.write_samples(rows[i : i + 50], 1_800_000_000_000_000_000 + i * 1_000_000)
+
+    fit = json.loads(cellctl("stiffness", "fit", path, "--json").stdout)
+    assert abs(fit["k_e_n_per_m"] - 19163) < 0.01 * 19163
+    assert fit["knee"]["kind"] == "in data"
+    assert abs(fit["knee"]["x_m"] - 0.0032) < 0.0002  # the plant's knee depth
+    assert abs(fit["knee"]["stiffness_below_n_per_m"] - 2500) < 250
+
+    r = cellctl("replay", path, "--json")
+    assert r.returncode == 0, r.stderr
+    (p,) = json.loads(r.stdout)["passes"]
+    approach = {v: k for k, v in names.items()}["APPROACH"]
+    seg = rows[np.flatnonzero(rows["state"] == approach)[0] :]
+    want = contact_metrics(seg["t_s"], seg["fn"], 30.0, start_s=float(seg["t_s"][0]))
+    assert p["contact_time_s"] == round(want.contact_time_s or -1, 6)
+    assert p["peak_force_n"] == round(want.peak_force_n or -1, 4)
+    assert p["lost_samples"] == 0 and p["samples"] == seg.size
