@@ -81,6 +81,9 @@ class McapFile:
     _counts: dict[int, int] = field(default_factory=dict)
     _start_ns: int | None = None
     _end_ns: int = 0
+    _zstd: zstandard.ZstdCompressor = field(
+        default_factory=lambda: zstandard.ZstdCompressor(level=_ZSTD_LEVEL)
+    )
 
     def _write(self, data: bytes) -> None:
         self.stream.write(data)
@@ -120,16 +123,17 @@ class McapFile:
             return
         start_ns = min(int(t.min()) for t, _ in index.values())
         end_ns = max(int(t.max()) for t, _ in index.values())
-        compressed = zstandard.ZstdCompressor(level=_ZSTD_LEVEL).compress(records)
+        compressed = self._zstd.compress(records)
         head = struct.pack("<QQQI", start_ns, end_ns, len(records), zlib.crc32(records))
         chunk = record(OP_CHUNK, head + _s("zstd") + _U64.pack(len(compressed)) + compressed)
         pieces = [chunk]
         index_offsets: dict[int, int] = {}
         at = self._pos + len(chunk)
         for channel_id, (times, offsets) in sorted(index.items()):
-            order = np.argsort(times, kind="stable")
             pairs = np.empty((times.size, 2), dtype="<u8")
-            pairs[:, 0], pairs[:, 1] = times[order], offsets[order]
+            pairs[:, 0], pairs[:, 1] = times, offsets
+            if times.size > 1 and not bool(np.all(times[1:] >= times[:-1])):
+                pairs = pairs[np.argsort(times, kind="stable")]
             raw = pairs.tobytes()
             rec = record(OP_MESSAGE_INDEX, struct.pack("<HI", channel_id, len(raw)) + raw)
             index_offsets[channel_id] = at

@@ -81,7 +81,7 @@ class SampleFanout:
     def __init__(self, state_names: Mapping[int, str]) -> None:
         self.state_names = dict(state_names)
         self.anchor: tuple[int, float] | None = None  # (log time ns, PLC time s) of the first row
-        self._last: tuple[int, bool] | None = None  # (state, contact) of the previous row
+        self._last_key: int | None = None  # state * 2 + contact of the previous row
         self._last_tool_bucket: int | None = None
         self.tool = m.ToolEncoder()
 
@@ -99,32 +99,25 @@ class SampleFanout:
         return int(self.anchor[0] + round((t_s - self.anchor[1]) * 1e9))
 
     def derived(self, rows: np.ndarray, log_ns: np.ndarray) -> list[tuple[int, int, bytes]]:
-        """(channel, row index, data) of the state and tool messages of ``rows``, in order."""
+        """(channel, row index, data) of the state and tool messages of ``rows``, in order.
+
+        Few numpy calls per chunk on purpose: this runs once per chunk of a few hundred rows.
+        """
         out: list[tuple[int, int, bytes]] = []
-        state, contact = rows["state"].astype(np.int64), rows["contact"]
-        changed = np.ones(rows.size, dtype=bool)
-        changed[1:] = (state[1:] != state[:-1]) | (contact[1:] != contact[:-1])
-        if self._last is not None:
-            changed[0] = (int(state[0]), bool(contact[0])) != self._last
-        for i in np.flatnonzero(changed):
-            s = int(state[i])
-            name = self.state_names.get(s, str(s))
-            data = m.encode_state(
-                int(rows["cycle"][i]), float(rows["t_s"][i]), s, name, bool(contact[i])
-            )
-            out.append((m.STATE, int(i), data))
-        self._last = (int(state[-1]), bool(contact[-1]))
-        bucket = np.floor(rows["t_s"] / m.TOOL_PERIOD_S + 1e-6).astype(np.int64)
-        new = np.ones(rows.size, dtype=bool)
-        new[1:] = bucket[1:] != bucket[:-1]
-        if self._last_tool_bucket is not None:
-            new[0] = bucket[0] != self._last_tool_bucket
+        key = rows["state"].astype(np.int64) * 2 + rows["contact"]  # (state, contact) as one
+        first = -1 if self._last_key is None else self._last_key
+        for i in np.flatnonzero(np.diff(key, prepend=first)).tolist():
+            st, cycle, t_s, contact = rows[["state", "cycle", "t_s", "contact"]][i].tolist()
+            name = self.state_names.get(st, str(st))
+            out.append((m.STATE, i, m.encode_state(cycle, t_s, st, name, contact)))
+        self._last_key = int(key[-1])
+        bucket = np.floor(rows["t_s"] * (1.0 / m.TOOL_PERIOD_S) + 1e-6).astype(np.int64)
+        first = bucket[0] - 1 if self._last_tool_bucket is None else self._last_tool_bucket
+        picks = np.flatnonzero(np.diff(bucket, prepend=first))
         self._last_tool_bucket = int(bucket[-1])
-        x, y, z = rows["x"], rows["y"], rows["z"]
-        for i in np.flatnonzero(new):
-            t = int(log_ns[i])
-            data = self.tool.encode(t, float(x[i]), float(y[i]), float(z[i]))
-            out.append((m.TOOL, int(i), data))
+        xyz = rows[["x", "y", "z"]][picks].tolist()
+        for i, t, (x, y, z) in zip(picks.tolist(), log_ns[picks].tolist(), xyz, strict=True):
+            out.append((m.TOOL, i, self.tool.encode(t, x, y, z)))
         return out
 
 
