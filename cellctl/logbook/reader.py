@@ -88,6 +88,21 @@ def _load(path: Path) -> bytes:
         raise LogError(f"cannot read {path}: {exc.strerror}") from None
 
 
+def _define(raw: _Raw, view: memoryview, opcode: int, start: int) -> None:
+    """Note a Schema or Channel record (at the top level or inside a chunk)."""
+    if opcode == io.OP_SCHEMA:
+        (sid,) = struct.unpack_from("<H", view, start)
+        name, pos = io.read_str(view, start + 2)
+        enc, pos = io.read_str(view, pos)
+        (n,) = struct.unpack_from("<I", view, pos)
+        raw.schemas[sid] = (name, enc, bytes(view[pos + 4 : pos + 4 + n]))
+    else:
+        cid, sid = struct.unpack_from("<HH", view, start)
+        topic, pos = io.read_str(view, start + 4)
+        enc, pos = io.read_str(view, pos)
+        raw.channels[cid] = (sid, topic, enc)
+
+
 def _walk_file(path: Path) -> _Raw:
     buf = _load(path)
     if not buf.startswith(io.MAGIC):
@@ -96,17 +111,8 @@ def _walk_file(path: Path) -> _Raw:
     view = memoryview(buf)
     try:
         for opcode, start, end in io.walk(view, len(io.MAGIC)):
-            if opcode == io.OP_SCHEMA:
-                (sid,) = struct.unpack_from("<H", view, start)
-                name, pos = io.read_str(view, start + 2)
-                enc, pos = io.read_str(view, pos)
-                (n,) = struct.unpack_from("<I", view, pos)
-                raw.schemas[sid] = (name, enc, bytes(view[pos + 4 : pos + 4 + n]))
-            elif opcode == io.OP_CHANNEL:
-                cid, sid = struct.unpack_from("<HH", view, start)
-                topic, pos = io.read_str(view, start + 4)
-                enc, pos = io.read_str(view, pos)
-                raw.channels[cid] = (sid, topic, enc)
+            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
+                _define(raw, view, opcode, start)
             elif opcode == io.OP_METADATA:
                 name, pos = io.read_str(view, start)
                 raw.metadata[name], _ = io.read_map(view, pos)
@@ -127,11 +133,15 @@ def _walk_file(path: Path) -> _Raw:
     return raw
 
 
-def _records(data: bytes, sample_channel: int | None) -> Iterator[tuple[int, Any]]:
-    """(channel, (offset, item)) per message: a run of sample records (numpy) or one record."""
+def _records(data: bytes, raw: _Raw) -> Iterator[tuple[int, Any]]:
+    """(channel, (offset, item)) per message: a run of sample records (numpy) or one record.
+
+    Schema and Channel records met on the way (other writers put them in chunks) go to ``raw``.
+    """
     view = memoryview(data)
     pos = 0
     n = len(data)
+    sample_channel = _sample_channel(raw)
     while pos < n:
         opcode = data[pos]
         (length,) = struct.unpack_from("<Q", view, pos + 1)
@@ -139,6 +149,9 @@ def _records(data: bytes, sample_channel: int | None) -> Iterator[tuple[int, Any
         if end > n:
             raise ValueError("a record runs past the end of its chunk")
         if opcode != io.OP_MESSAGE:
+            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
+                _define(raw, view, opcode, pos + 9)
+                sample_channel = _sample_channel(raw)
             pos = end
             continue
         (cid,) = struct.unpack_from("<H", view, pos + 9)
@@ -163,24 +176,26 @@ def _sample_channel(raw: _Raw) -> int | None:
     return None
 
 
+def _topic(raw: _Raw, cid: int) -> str:
+    channel = raw.channels.get(cid)
+    return f"channel {cid}" if channel is None else channel[1]
+
+
 def _decode(raw: _Raw) -> LogData:
-    sample_cid = _sample_channel(raw)
-    topics = {cid: topic for cid, (_s, topic, _e) in raw.channels.items()}
-    counts = dict.fromkeys(topics.values(), 0)
+    counts = {topic: 0 for _s, topic, _e in raw.channels.values()}
     blocks: list[np.ndarray] = []  # decoded rows of other writers' encodings
     runs: list[bytes] = []  # raw fixed-layout sample records, decoded in one go at the end
     others: list[tuple[int, bytes]] = []
     slow_class: Any = None
     for data in [*raw.chunks, *raw.loose]:
-        for cid, (_pos, item) in _records(data, sample_cid):
+        for cid, (_pos, item) in _records(data, raw):
+            topic = _topic(raw, cid)
             if isinstance(item, np.ndarray):
                 runs.append(item.tobytes())
-                counts[topics[cid]] += item.shape[0]
+                counts[topic] = counts.get(topic, 0) + item.shape[0]
                 continue
-            counts[topics.get(cid, f"channel {cid}")] = (
-                counts.get(topics.get(cid, f"channel {cid}"), 0) + 1
-            )
-            if cid == sample_cid:  # another writer's encoding of the same schema
+            counts[topic] = counts.get(topic, 0) + 1
+            if cid == _sample_channel(raw):  # another writer's encoding of the same schema
                 slow_class = slow_class or sample_message_class()
                 blocks.append(decode_message(item[31:], slow_class))
             else:
@@ -197,10 +212,10 @@ def _decode(raw: _Raw) -> LogData:
         (log_ns,) = struct.unpack_from("<Q", rec, 15)
         payload = rec[31:]
         t_s = None if anchor is None else anchor[1] + (log_ns - anchor[0]) / 1e9
-        if topics.get(cid) == "/cell/events":
+        if _topic(raw, cid) == "/cell/events":
             _ts, level, message, name = m.decode_log(payload)
             events.append(Event(log_ns, t_s, level, message, name))
-        elif topics.get(cid) == "/cell/diagnostics":
+        elif _topic(raw, cid) == "/cell/diagnostics":
             diagnostics.append({"log_time_ns": log_ns, **json.loads(payload)})
     events.sort(key=lambda e: e.log_time_ns)
     samples = decode_records(np.frombuffer(b"".join(runs), dtype=RECORD_DTYPE))
@@ -269,10 +284,10 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
     }
 
 
-def _chunk_index(data: bytes, sample_cid: int | None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def _chunk_index(data: bytes, raw: _Raw) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     times: dict[int, list[np.ndarray]] = {}
     offsets: dict[int, list[np.ndarray]] = {}
-    for cid, (pos, item) in _records(data, sample_cid):
+    for cid, (pos, item) in _records(data, raw):
         if isinstance(item, np.ndarray):
             t = item["log_time"].astype(np.uint64)
             off = pos + np.arange(item.shape[0], dtype=np.uint64) * RECORD_BYTES
@@ -304,7 +319,7 @@ def recover(
     if d.exists():
         raise LogError(f"{d} exists; choose another output with -o OUT (nothing was written)")
     tmp = d.with_name(d.name + ".recovering")
-    sample_cid = _sample_channel(raw)
+    indexes = [_chunk_index(data, raw) for data in raw.chunks]  # also finds in-chunk definitions
     with open(tmp, "wb") as stream:
         out = io.McapFile(stream)
         out.start("cellctl log recover")
@@ -314,8 +329,8 @@ def recover(
             out.add_channel(cid, sid, topic, enc)
         for name, entries in raw.metadata.items():
             out.add_metadata(name, entries)
-        for data in raw.chunks:
-            out.write_chunk(data, _chunk_index(data, sample_cid))
+        for data, index in zip(raw.chunks, indexes, strict=True):
+            out.write_chunk(data, index)
         out.close()
     os.replace(tmp, d)
     log = read_log(d)

@@ -81,3 +81,25 @@ def test_non_seeking_reader_streams_the_whole_file(pass_log: Path, rows: np.ndar
         n = sum(1 for _s, c, _m in NonSeekingReader(fh, validate_crcs=True).iter_messages()
                 if c.topic == "/cell/samples")  # fmt: skip
     assert n == rows.size
+
+
+def test_a_log_from_another_writer_is_read_through_the_generic_decoder(
+    tmp_path: Path, rows: np.ndarray
+) -> None:
+    """mcap-protobuf-support's writer, Google's serialization (zero fields left out, so every
+    message has its own length): read_log still gets every row back."""
+    from mcap_protobuf.writer import Writer
+
+    from cellctl.logbook import read_log
+    from cellctl.logbook.schema import sample_message_class
+
+    cls = sample_message_class()
+    names = SAMPLE_DTYPE.names or ()
+    part = rows[:700]
+    path = tmp_path / "other.mcap"
+    with path.open("wb") as fh, Writer(fh) as w:
+        for row in part.tolist():
+            t = int(row[1] * 1e9)
+            w.write_message("/cell/samples", cls(**dict(zip(names, row, strict=True))), t, t)
+    log = read_log(path)
+    assert np.array_equal(log.samples, part)
