@@ -71,8 +71,15 @@ class Tee:
             sink.write_diagnostics(values, t_s=t_s)
 
     def close(self) -> None:
+        """Close every sink, even when one fails (the first failure is raised after)."""
+        failure: BaseException | None = None
         for sink in self.sinks:
-            sink.close()
+            try:
+                sink.close()
+            except Exception as exc:
+                failure = failure or exc
+        if failure is not None:
+            raise failure
 
 
 class SampleFanout:
@@ -196,6 +203,15 @@ class LogWriter:
 
     def _finish_chunk(self) -> None:
         """Encode the open chunk (samples first, one run; then the other messages) and write it."""
+        try:
+            self._write_open_chunk()
+        except OSError as exc:
+            raise LogError(
+                f"cannot write the log {self.partial_path}: {exc.strerror}; what was written "
+                f"before can be rebuilt with `cellctl log recover {self.partial_path}`"
+            ) from exc
+
+    def _write_open_chunk(self) -> None:
         pieces: list[bytes] = []
         index: dict[int, tuple[list[int], list[int]]] = {}
         size = 0
@@ -288,6 +304,11 @@ class LogWriter:
             self._finish_chunk()
             self._file.close()
             os.fsync(self._stream.fileno())
+        except OSError as exc:  # e.g. a full disk: the chunks written so far stay recoverable
+            raise LogError(
+                f"cannot finish the log {self.partial_path}: {exc.strerror}; its complete "
+                f"chunks can be rebuilt with `cellctl log recover {self.partial_path}`"
+            ) from exc
         finally:
             self._stream.close()
         os.replace(self.partial_path, self.path)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from cellctl.logbook import LogWriter, log_info, read_log
+from cellctl.logbook import LogWriter, Tee, log_info, read_log
 from cellctl.samples import empty_samples
 from tests.unit.logbook.conftest import RECEIVE_NS, write_rows
 from tests.unit.logbook.synth import STATE_NAMES
@@ -123,3 +123,26 @@ def test_one_big_batch_is_split_into_chunks(tmp_path: Path, rows: np.ndarray) ->
     path = write_rows(tmp_path / "big.mcap", rows, batch=rows.size)
     assert np.array_equal(read_log(path).samples, rows)
     assert log_info(path)["chunks"] >= 40
+
+
+def test_a_tee_closes_every_sink_even_when_one_fails(tmp_path: Path) -> None:
+    class Broken:
+        def write_samples(self, rows: np.ndarray, receive_time_ns: int) -> None: ...
+        def write_event(
+            self, level: str, message: str, name: str = "", *, t_s: float | None = None
+        ) -> None: ...
+        def write_diagnostics(self, values: object, *, t_s: float | None = None) -> None: ...
+        def close(self) -> None:
+            raise OSError("gone")
+
+    path = tmp_path / "t.mcap"
+    writer = LogWriter(path, metadata={}, state_names=STATE_NAMES)
+    tee = Tee(Broken(), writer)  # type: ignore[arg-type]
+    rows = empty_samples(3)
+    rows["t_s"] = np.arange(3) * 1e-3
+    tee.write_samples(rows, RECEIVE_NS)
+    tee.write_event("info", "both")
+    with pytest.raises(OSError, match="gone"):
+        tee.close()
+    log = read_log(path)
+    assert log.samples.size == 3 and log.events[0].message == "both"
