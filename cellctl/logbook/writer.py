@@ -257,11 +257,14 @@ class LogWriter:
         self._note_anchor()
         log_ns = fan.log_times(rows["t_s"])
         i = 0
+        # PLC time that steps back (a PLC restart) splits the batch: each part is in order
+        steps_back = [*(np.flatnonzero(np.diff(log_ns) < 0) + 1).tolist(), rows.size]
         while i < rows.size:
             if not self._fits(int(log_ns[i])):
                 self._finish_chunk()
             lo = int(log_ns[i]) if self._span is None else min(self._span[0], int(log_ns[i]))
-            j = i + max(1, int(np.searchsorted(log_ns[i:], lo + self._chunk_ns, side="left")))
+            end = next(k for k in steps_back if k > i)
+            j = i + max(1, int(np.searchsorted(log_ns[i:end], lo + self._chunk_ns, side="left")))
             self._rows.append(rows[i:j].tobytes())  # a copy: the caller may reuse its buffer
             self._rows_log_ns.append(log_ns[i:j])
             self._rows_publish_ns.append((j - i, int(receive_time_ns)))

@@ -146,3 +146,17 @@ def test_a_tee_closes_every_sink_even_when_one_fails(tmp_path: Path) -> None:
         tee.close()
     log = read_log(path)
     assert log.samples.size == 3 and log.events[0].message == "both"
+
+
+def test_plc_time_that_steps_back_still_gives_short_chunks(tmp_path: Path) -> None:
+    rows = empty_samples(2000)
+    rows["cycle"] = np.arange(2000)
+    rows["t_s"] = np.concatenate([np.arange(1000) * 1e-3 + 50.0, np.arange(1000) * 1e-3])
+    path = tmp_path / "restart.mcap"
+    with LogWriter(path, metadata={}, state_names=STATE_NAMES) as w:
+        w.write_samples(rows, RECEIVE_NS)  # one batch across the PLC restart
+    assert np.array_equal(read_log(path).samples, rows)
+    with path.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    assert max(c.message_end_time - c.message_start_time for c in summary.chunk_indexes) < 250e6
