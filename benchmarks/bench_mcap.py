@@ -7,7 +7,9 @@ Cases, all in one run so the ratios compare like with like:
 - ``read+metrics``: ``read_log`` plus ``replay.passes`` (goal >= 150 000 samples/s);
 - ``generic write`` / ``generic read``: mcap's ``Writer`` with one protobuf message object per
   sample and mcap's reader with mcap-protobuf-support's decoder (on fewer samples: slower);
-plus the file size per sample. Writes to a temporary directory only.
+plus the file size per sample. Each rate is given per wall second and per CPU second of this
+process (the second is the steadier figure on a machine shared with other work). Writes to a
+temporary directory only.
 
     python benchmarks/bench_mcap.py [--samples 500000] [--batch 100] [--json]
 """
@@ -47,30 +49,43 @@ def rows_for(n: int) -> np.ndarray:
     return rows
 
 
-def bench_write(path: Path, rows: np.ndarray, batch: int) -> float:
-    t0 = time.perf_counter()
+class Timer:
+    """Wall and CPU seconds of a block."""
+
+    def __enter__(self) -> Timer:
+        self.wall, self.cpu = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall = time.perf_counter() - self.wall
+        self.cpu = time.process_time() - self.cpu
+
+    def rates(self, n: int) -> tuple[float, float]:
+        return n / self.wall, n / max(self.cpu, 1e-9)
+
+
+def bench_write(path: Path, rows: np.ndarray, batch: int) -> Timer:
     meta = {"params": {"fForceDesired": repr(F_D_N)}}
-    with LogWriter(path, metadata=meta, state_names=STATE_NAMES) as w:
+    with Timer() as timer, LogWriter(path, metadata=meta, state_names=STATE_NAMES) as w:
         receive_ns = time.time_ns()
         for k, i in enumerate(range(0, rows.size, batch)):
             w.write_samples(rows[i : i + batch], receive_ns + k * 100_000)
             if (i // 1000) != ((i + batch) // 1000):
                 w.write_diagnostics({"rate_hz": 1000.0, "lost": 0}, t_s=float(rows["t_s"][i]))
-    return rows.size / (time.perf_counter() - t0)
+    return timer
 
 
-def bench_read_metrics(path: Path) -> tuple[float, int]:
-    t0 = time.perf_counter()
-    log = read_log(path)
-    results = replay.passes(log)
-    return log.samples.size / (time.perf_counter() - t0), len(results)
+def bench_read_metrics(path: Path) -> tuple[Timer, int, int]:
+    with Timer() as timer:
+        log = read_log(path)
+        results = replay.passes(log)
+    return timer, log.samples.size, len(results)
 
 
-def bench_generic(path: Path, rows: np.ndarray) -> tuple[float, float]:
+def bench_generic(path: Path, rows: np.ndarray) -> tuple[Timer, Timer, int]:
     cls = sample_message_class()
     names = SAMPLE_DTYPE.names or ()
-    t0 = time.perf_counter()
-    with path.open("wb") as fh:
+    with Timer() as write, path.open("wb") as fh:
         w = Writer(fh, compression=CompressionType.ZSTD)
         w.start()
         sid = w.register_schema(SAMPLE_SCHEMA_NAME, "protobuf", SAMPLE_SCHEMA_DATA)
@@ -81,13 +96,10 @@ def bench_generic(path: Path, rows: np.ndarray) -> tuple[float, float]:
             t = base + int(row[1] * 1e9)
             w.add_message(cid, t, msg.SerializeToString(), t)
         w.finish()
-    write = rows.size / (time.perf_counter() - t0)
-    t0 = time.perf_counter()
-    with path.open("rb") as fh:
+    with Timer() as read, path.open("rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         fz = [d.fn for _s, _c, _m, d in reader.iter_decoded_messages()]
-    read = len(fz) / (time.perf_counter() - t0)
-    return write, read
+    return write, read, len(fz)
 
 
 def main() -> int:
@@ -98,25 +110,35 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rows = rows_for(args.samples)
+    generic_rows = rows[: args.generic_samples]
     out: dict[str, Any] = {"samples": args.samples, "batch": args.batch}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench.mcap"
-        out["write_samples_per_s"] = bench_write(path, rows, args.batch)
+        write = bench_write(path, rows, args.batch)
         out["bytes_per_sample"] = path.stat().st_size / rows.size
-        out["read_metrics_samples_per_s"], out["passes"] = bench_read_metrics(path)
-        gw, gr = bench_generic(Path(tmp) / "generic.mcap", rows[: args.generic_samples])
-        out["generic_write_samples_per_s"], out["generic_read_samples_per_s"] = gw, gr
-    out["write_vs_generic"] = out["write_samples_per_s"] / gw
-    out["read_vs_generic"] = out["read_metrics_samples_per_s"] / gr
+        read, n_read, out["passes"] = bench_read_metrics(path)
+        g_write, g_read, n_generic = bench_generic(Path(tmp) / "generic.mcap", generic_rows)
+    cases = {
+        "write": write.rates(rows.size),
+        "read_metrics": read.rates(n_read),
+        "generic_write": g_write.rates(generic_rows.size),
+        "generic_read": g_read.rates(n_generic),
+    }
+    for case, (wall, cpu) in cases.items():
+        out[f"{case}_samples_per_s"] = wall
+        out[f"{case}_samples_per_cpu_s"] = cpu
+    out["write_vs_generic"] = cases["write"][1] / cases["generic_write"][1]
+    out["read_vs_generic"] = cases["read_metrics"][1] / cases["generic_read"][1]
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"write:         {out['write_samples_per_s']:>10.0f} samples/s (goal >= 200000), "
-          f"{out['bytes_per_sample']:.1f} B/sample, batches of {args.batch}")  # fmt: skip
-    print(f"read+metrics:  {out['read_metrics_samples_per_s']:>10.0f} samples/s (goal >= 150000), "
-          f"{out['passes']} passes")  # fmt: skip
-    print(f"generic write: {gw:>10.0f} samples/s  (fast path {out['write_vs_generic']:.1f}x)")
-    print(f"generic read:  {gr:>10.0f} samples/s  (fast path {out['read_vs_generic']:.1f}x)")
+    goals = {"write": " (goal >= 200000)", "read_metrics": " (goal >= 150000)"}
+    for case, (wall, cpu) in cases.items():
+        label = case.replace("_metrics", "+metrics").replace("_", " ") + ":"
+        print(f"{label:15s} {wall:>9.0f} samples/s, {cpu:>9.0f} per CPU s{goals.get(case, '')}")
+    print(f"fast path vs generic (CPU): write {out['write_vs_generic']:.1f}x, "
+          f"read {out['read_vs_generic']:.1f}x; {out['bytes_per_sample']:.1f} B/sample, "
+          f"batches of {args.batch}, {out['passes']} passes")  # fmt: skip
     return 0
 
 
