@@ -9,6 +9,7 @@ Reads only the file it is given; ``recover`` writes only its output.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import struct
@@ -31,6 +32,7 @@ from cellctl.logbook.schema import (
     sample_message_class,
     valid_records,
 )
+from cellctl.samples import SAMPLE_DTYPE
 
 _RUN_CHECK = 4096  # records checked at once for a run of fixed-layout samples
 
@@ -64,7 +66,8 @@ class _Raw:
     schemas: dict[int, tuple[str, str, bytes]] = field(default_factory=dict)
     channels: dict[int, tuple[int, str, str]] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    chunks: list[bytes] = field(default_factory=list)  # decompressed records of complete chunks
+    buf: memoryview = field(default_factory=lambda: memoryview(b""))  # the whole file
+    chunk_spans: list[tuple[int, int]] = field(default_factory=list)  # contents of whole Chunks
     loose: list[bytes] = field(default_factory=list)  # messages outside chunks, as records
     complete: bool = False
     bad_chunks: int = 0
@@ -107,8 +110,8 @@ def _walk_file(path: Path) -> _Raw:
     buf = _load(path)
     if not buf.startswith(io.MAGIC):
         raise LogError(f"{path} is not an MCAP file (no MCAP magic at its start)")
-    raw = _Raw()
     view = memoryview(buf)
+    raw = _Raw(buf=view)
     try:
         for opcode, start, end in io.walk(view, len(io.MAGIC)):
             if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
@@ -117,10 +120,7 @@ def _walk_file(path: Path) -> _Raw:
                 name, pos = io.read_str(view, start)
                 raw.metadata[name], _ = io.read_map(view, pos)
             elif opcode == io.OP_CHUNK:
-                try:
-                    raw.chunks.append(io.chunk_records(view, start, end))
-                except Exception:  # a corrupt chunk (e.g. a torn write): counted, not read
-                    raw.bad_chunks += 1
+                raw.chunk_spans.append((start, end))
             elif opcode == io.OP_MESSAGE:
                 raw.loose.append(bytes(view[start - 9 : end]))
             elif opcode == io.OP_DATA_END:
@@ -131,6 +131,18 @@ def _walk_file(path: Path) -> _Raw:
     except io.Truncated:
         pass
     return raw
+
+
+def _chunks(raw: _Raw) -> Iterator[bytes]:
+    """The decompressed records of each whole chunk, one at a time (memory: one chunk)."""
+    raw.bad_chunks = 0
+    for start, end in raw.chunk_spans:
+        try:
+            data = io.chunk_records(raw.buf, start, end)
+        except Exception:  # a corrupt chunk (e.g. a torn write): counted, not read
+            raw.bad_chunks += 1
+            continue
+        yield data
 
 
 def _records(data: bytes, raw: _Raw) -> Iterator[tuple[int, Any]]:
@@ -184,14 +196,14 @@ def _topic(raw: _Raw, cid: int) -> str:
 def _decode(raw: _Raw) -> LogData:
     counts = {topic: 0 for _s, topic, _e in raw.channels.values()}
     blocks: list[np.ndarray] = []  # decoded rows of other writers' encodings
-    runs: list[bytes] = []  # raw fixed-layout sample records, decoded in one go at the end
+    runs: list[np.ndarray] = []  # rows of the fixed-layout sample records
     others: list[tuple[int, bytes]] = []
     slow_class: Any = None
-    for data in [*raw.chunks, *raw.loose]:
+    for data in itertools.chain(_chunks(raw), raw.loose):
         for cid, (_pos, item) in _records(data, raw):
             topic = _topic(raw, cid)
             if isinstance(item, np.ndarray):
-                runs.append(item.tobytes())
+                runs.append(decode_records(item))
                 counts[topic] = counts.get(topic, 0) + item.shape[0]
                 continue
             counts[topic] = counts.get(topic, 0) + 1
@@ -218,14 +230,18 @@ def _decode(raw: _Raw) -> LogData:
         elif _topic(raw, cid) == "/cell/diagnostics":
             diagnostics.append({"log_time_ns": log_ns, **json.loads(payload)})
     events.sort(key=lambda e: e.log_time_ns)
-    samples = decode_records(np.frombuffer(b"".join(runs), dtype=RECORD_DTYPE))
+    samples = np.empty(sum(r.size for r in runs), dtype=SAMPLE_DTYPE)
+    at = 0
+    for r in runs:  # slices, not np.concatenate: that is slow for structured arrays
+        samples[at : at + r.size] = r
+        at += r.size
     if blocks:  # the generic path's rows (rare): merged in log order by PLC time
         samples = np.concatenate([samples, *blocks])
         samples = samples[np.argsort(samples["t_s"], kind="stable")]
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
     return LogData(
         samples, events, raw.metadata, names, diagnostics, raw.complete, counts,
-        len(raw.chunks), raw.bad_chunks,
+        len(raw.chunk_spans) - raw.bad_chunks, raw.bad_chunks,
     )  # fmt: skip
 
 
@@ -238,17 +254,18 @@ def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> Lo
             f"{p} is truncated (its writer did not close it): run `cellctl log recover {p}` "
             "to rebuild it from its complete chunks, or pass --recover to read them as they are"
         )
-    if raw.bad_chunks and not allow_partial:
-        raise LogError(
-            f"{p}: {raw.bad_chunks} chunk(s) fail their CRC check: run `cellctl log recover {p}` "
-            "to keep the good ones, or pass --recover to read them as they are"
-        )
     try:
-        return _decode(raw)
+        log = _decode(raw)
     except (ValueError, KeyError, struct.error) as exc:
         raise LogError(
             f"{p} has a malformed record ({exc}); try `cellctl log recover {p}`"
         ) from None
+    if log.corrupt_chunks and not allow_partial:
+        raise LogError(
+            f"{p}: {log.corrupt_chunks} chunk(s) fail their CRC check: run "
+            f"`cellctl log recover {p}` to keep the good ones, or pass --recover to read them"
+        )
+    return log
 
 
 def sample_gaps(cycles: np.ndarray) -> tuple[list[dict[str, int]], int]:
@@ -307,6 +324,7 @@ def recover(
     if not s.exists() and s.with_name(s.name + ".partial").exists():
         s = s.with_name(s.name + ".partial")  # the name the pass was given; its writer died
     raw = _walk_file(s)
+    chunks = list(_chunks(raw))
     if raw.complete and not raw.bad_chunks:
         raise LogError(
             f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)"
@@ -319,7 +337,7 @@ def recover(
     if d.exists():
         raise LogError(f"{d} exists; choose another output with -o OUT (nothing was written)")
     tmp = d.with_name(d.name + ".recovering")
-    indexes = [_chunk_index(data, raw) for data in raw.chunks]  # also finds in-chunk definitions
+    indexes = [_chunk_index(data, raw) for data in chunks]  # also finds in-chunk definitions
     with open(tmp, "wb") as stream:
         out = io.McapFile(stream)
         out.start("cellctl log recover")
@@ -329,7 +347,7 @@ def recover(
             out.add_channel(cid, sid, topic, enc)
         for name, entries in raw.metadata.items():
             out.add_metadata(name, entries)
-        for data, index in zip(raw.chunks, indexes, strict=True):
+        for data, index in zip(chunks, indexes, strict=True):
             out.write_chunk(data, index)
         out.close()
     os.replace(tmp, d)
@@ -338,7 +356,7 @@ def recover(
     return {
         "source": str(s),
         "output": str(d),
-        "chunks": len(raw.chunks),
+        "chunks": len(chunks),
         "corrupt_chunks": raw.bad_chunks,
         "samples": int(log.samples.size),
         "last_t_s": float(t[-1]) if t.size else None,
