@@ -103,3 +103,16 @@ def test_a_log_from_another_writer_is_read_through_the_generic_decoder(
             w.write_message("/cell/samples", cls(**dict(zip(names, row, strict=True))), t, t)
     log = read_log(path)
     assert np.array_equal(log.samples, part)
+
+
+def test_the_data_section_crc_covers_every_byte_before_data_end(pass_log: Path) -> None:
+    import struct
+    import zlib
+
+    data = pass_log.read_bytes()
+    # footer: opcode, length 20, summary_start, summary_offset_start, summary_crc; then magic
+    (summary_start,) = struct.unpack_from("<Q", data, len(data) - 8 - 29 + 9)
+    data_end = summary_start - 13  # Data End: opcode, length 4, data_section_crc
+    assert data[data_end] == 0x0F
+    (crc,) = struct.unpack_from("<I", data, data_end + 9)
+    assert crc == zlib.crc32(data[:data_end])
