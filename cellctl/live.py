@@ -87,9 +87,7 @@ class LiveView:
         if rows.size == 0:
             return
         fan = self.fanout
-        if fan.anchor is None:
-            fan.anchor = (int(receive_time_ns), float(rows["t_s"][0]))
-        log_ns = fan.log_times(rows["t_s"])
+        log_ns = fan.log_times(rows["t_s"], int(receive_time_ns))
         records = encode_records(rows, m.SAMPLES, log_ns, int(receive_time_ns))
         payloads = records.view(np.uint8).reshape(rows.size, RECORD_BYTES)[:, RECORD_HEADER_BYTES:]
         samples = self._channels[m.SAMPLES]

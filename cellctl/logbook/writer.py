@@ -90,17 +90,30 @@ class SampleFanout:
         self.anchor: tuple[int, float] | None = None  # (log time ns, PLC time s) of the first row
         self._last_key: int | None = None  # state * 2 + contact of the previous row
         self._last_tool_bucket: int | None = None
+        self._latest: tuple[int, int] | None = None  # (log time, receive time) of the last row
         self.tool = m.ToolEncoder()
 
-    def log_times(self, t_s: np.ndarray) -> np.ndarray:
-        assert self.anchor is not None
+    def log_times(self, t_s: np.ndarray, receive_time_ns: int) -> np.ndarray:
+        """Log times of rows at PLC times ``t_s`` (anchored at the first rows if not yet)."""
+        if self.anchor is None:
+            self.anchor = (int(receive_time_ns), float(t_s[0]))
         anchor_ns, anchor_s = self.anchor
-        return anchor_ns + np.round((t_s - anchor_s) * 1e9).astype(np.int64)
+        log_ns = anchor_ns + np.round((t_s - anchor_s) * 1e9).astype(np.int64)
+        self._latest = (int(log_ns[-1]), int(receive_time_ns))
+        return log_ns
 
     def to_log_ns(self, t_s: float | None) -> int:
-        """Log time of a message at PLC time ``t_s`` (now when unknown); anchors if not yet."""
+        """Log time of a message at PLC time ``t_s``; anchors if not yet.
+
+        Without ``t_s``: the last row's log time plus the wall time since it arrived, so an
+        event stays beside the samples it belongs to even when the PLC clock runs faster or
+        slower than the wall (a simulated cell at ``--speed``); now, before any row.
+        """
         if t_s is None:
-            return time.time_ns()
+            now = time.time_ns()
+            if self._latest is None:
+                return now
+            return self._latest[0] + max(0, now - self._latest[1])
         if self.anchor is None:
             self.anchor = (time.time_ns(), float(t_s))
         return int(self.anchor[0] + round((t_s - self.anchor[1]) * 1e9))
@@ -252,10 +265,8 @@ class LogWriter:
         if rows.size == 0:
             return
         fan = self.fanout
-        if fan.anchor is None:
-            fan.anchor = (int(receive_time_ns), float(rows["t_s"][0]))
+        log_ns = fan.log_times(rows["t_s"], int(receive_time_ns))
         self._note_anchor()
-        log_ns = fan.log_times(rows["t_s"])
         i = 0
         # PLC time that steps back (a PLC restart) splits the batch: each part is in order
         steps_back = [*(np.flatnonzero(np.diff(log_ns) < 0) + 1).tolist(), rows.size]

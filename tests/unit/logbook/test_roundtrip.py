@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +161,23 @@ def test_plc_time_that_steps_back_still_gives_short_chunks(tmp_path: Path) -> No
         summary = make_reader(fh).get_summary()
     assert summary is not None
     assert max(c.message_end_time - c.message_start_time for c in summary.chunk_indexes) < 250e6
+
+
+def test_an_untimed_event_sits_beside_the_latest_samples_whatever_the_clock_speed(
+    tmp_path: Path,
+) -> None:
+    # a simulated cell at 10x: 1 s of PLC time arrives within 0.1 s of wall time
+    path = tmp_path / "fast.mcap"
+    start_ns = time.time_ns()
+    with LogWriter(path, metadata={}, state_names=STATE_NAMES) as w:
+        for k in range(10):
+            rows = empty_samples(100)
+            rows["cycle"] = np.arange(100) + 100 * k
+            rows["t_s"] = (np.arange(100) + 100 * k) * 1e-3
+            w.write_samples(rows, start_ns + k * 10_000_000)
+        w.write_event("info", "untimed")
+    (event,) = read_log(path).events
+    assert event.t_s is not None
+    # at or after the last sample (0.999 s), not back at the wall time since the start (~0.1 s);
+    # the upper bound only says "plus the wall time the test took"
+    assert 0.999 <= event.t_s < 0.999 + 60.0
