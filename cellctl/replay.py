@@ -168,7 +168,7 @@ def write_csv(log: LogData, path: Path) -> Path:
     cols = [np.char.mod("%d", s["cycle"]), np.char.mod("%.6f", s["t_s"])]
     for name in SAMPLE_DTYPE.names[2:]:  # type: ignore[index]
         fmt = "%d" if name in ("state", "contact") else "%.9g"
-        cols.append(np.char.mod(fmt, s[name].astype(np.int64) if fmt == "%d" else s[name]))
+        cols.append(np.char.mod(fmt, s[name].astype(np.int64) if fmt == "%d" else s[name] + 0.0))
     cols += [state_name, np.char.mod("%d", pass_no)]
     path.parent.mkdir(parents=True, exist_ok=True)
     header = ",".join([*SAMPLE_DTYPE.names, "state_name", "pass"])  # type: ignore[misc]
