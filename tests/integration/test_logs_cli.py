@@ -121,7 +121,6 @@ def test_a_simulated_pass_on_the_table1_knee_logged_replayed_and_fitted(tmp_path
 
     from cellctl.logbook import LogWriter
     from cellctl.metrics import contact_metrics
-    from cellctl.samples import SAMPLE_DTYPE, SAMPLE_FIELDS
     from fakes.cell import Cell
     from scripts import cell_driver as cd
 
@@ -139,13 +138,9 @@ def test_a_simulated_pass_on_the_table1_knee_logged_replayed_and_fitted(tmp_path
     drv.start_recording()
     drv.request("START_PASS")
     drv.run_for(4.0)
-    drv.drain()
-    raw = drv._samples  # the ST_Sample records as read from the ring buffer
-    rows = np.zeros(len(raw), SAMPLE_DTYPE)
-    for name, member in SAMPLE_FIELDS.items():
-        rows[name] = [s[member] for s in raw]
+    rows = drv.samples()  # rows of SAMPLE_DTYPE, read from the PLC's ring by the stream
     # the state names as the PLC declares them (what the supervisor passes as state_names)
-    names = {v: k for k, v in drv._enums["E_CellState"].items()}
+    names = {v: k for k, v in drv.types.enum("E_CellState").values.items()}
     path = tmp_path / "knee.mcap"
     meta = {"params": {k: str(v) for k, v in params.items()}, "plant": {"name": "fast-cell"}}
     with LogWriter(path, metadata=meta, state_names=names) as w:
