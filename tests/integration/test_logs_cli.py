@@ -162,3 +162,53 @@ def test_a_simulated_pass_on_the_table1_knee_logged_replayed_and_fitted(tmp_path
     assert p["contact_time_s"] == round(want.contact_time_s or -1, 6)
     assert p["peak_force_n"] == round(want.peak_force_n or -1, 4)
     assert p["lost_samples"] == 0 and p["samples"] == seg.size
+
+
+def test_replay_live_serves_the_log_to_a_foxglove_client(log: Path) -> None:
+    """``cellctl replay --live``: waits for a subscriber, then plays the log at 5x; the client
+    (``websockets``, nobody here wrote it) receives every sample of the log."""
+    import re
+    import struct
+
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "cellctl", "replay", str(log), "--live", "--port", "0",
+         "--wait", "60", "--speed", "5"],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        url = None
+        for _ in range(50):
+            line = proc.stderr.readline()
+            if m := re.search(r"url=(ws://127\.0\.0\.1:\d+)", line):
+                url = m.group(1)
+                break
+        assert url is not None, "no live view URL on stderr"
+        samples = 0
+        with connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=30) as ws:
+            channel = None
+            while channel is None:
+                msg = json.loads(ws.recv(timeout=30))
+                if msg["op"] == "advertise":
+                    channel = next(
+                        (c for c in msg["channels"] if c["topic"] == "/cell/samples"), None
+                    )
+            subscription = {"id": 7, "channelId": channel["id"]}
+            ws.send(json.dumps({"op": "subscribe", "subscriptions": [subscription]}))
+            try:
+                while samples < 9995:
+                    data = ws.recv(timeout=30)
+                    if isinstance(data, bytes) and data[0] == 0x01:
+                        assert struct.unpack_from("<I", data, 1)[0] == 7
+                        samples += 1
+            except ConnectionClosed:  # the server closes when the replay ends
+                pass
+        assert proc.wait(timeout=120) == 0
+        assert samples == 9995
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
