@@ -108,8 +108,10 @@ def contact_points(samples: np.ndarray) -> tuple[FloatArray, FloatArray]:
         raise UserError("the log has no contact (no normal force above 1 N) to fit a stiffness to")
     i0 = int(hits[0])
     z = samples["z"][i0:].astype(np.float64)
-    depth = z[0] - z
-    depth *= np.sign(depth[int(np.argmax(fn[i0:]))]) or 1.0  # into the surface is positive
+    # into the surface is the way the tool moved on its approach (before first contact)
+    before = samples["z"][max(0, i0 - 50) : i0 + 1]
+    into = -1.0 if before.size > 1 and float(before[-1] - before[0]) < 0.0 else 1.0
+    depth = (z - z[0]) * into
     keep = fn[i0:] > _CONTACT_FORCE_N
     return depth[keep], fn[i0:][keep]
 
@@ -127,21 +129,42 @@ def _affine(x: FloatArray, f: FloatArray) -> tuple[FloatArray, FloatArray]:
     return np.array([res.x[0] / scale, res.x[1]]), np.array([std[0] / scale, std[1]])
 
 
-def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float] | None:
-    """Best continuous two-slope fit: (knee x, slope below, slope above, SSR); None if too few."""
+def _hinge(x: FloatArray, f: FloatArray) -> tuple[float, float, float, float, float] | None:
+    """Best continuous two-slope fit, None with too few points.
+
+    Returns (knee x, x of zero force on the softer slope, slope below, slope above, SSR).
+    """
     if x.size < _HINGE_MIN_POINTS:
         return None
     xs = np.sort(x)
     candidates = np.unique(np.quantile(xs[3:-3], np.linspace(0.0, 1.0, 101)))
-    best: tuple[float, float, float, float] | None = None
+    best: tuple[float, float, Any] | None = None
     for xk in candidates:
         a = np.column_stack([np.ones_like(x), x, np.maximum(0.0, x - xk)])
         coef, *_ = scipy.linalg.lstsq(a, f)
         r = a @ coef - f
         ssr = float(r @ r)
-        if best is None or ssr < best[3]:
-            best = (float(xk), float(coef[1]), float(coef[1] + coef[2]), ssr)
-    return best
+        if best is None or ssr < best[0]:
+            best = (ssr, float(xk), coef)
+    assert best is not None
+    _ssr, xk0, (b0, k1, dk) = best
+    # refine knee and slopes together around the grid's best (the grid is 1 % of the range)
+    scale = float(np.max(np.abs(x))) or 1.0
+    xs = x / scale
+
+    def residual(p: FloatArray) -> FloatArray:
+        return np.asarray(p[0] + p[1] * xs + p[2] * np.maximum(0.0, xs - p[3]) - f)
+
+    res = least_squares(residual, x0=[b0, k1 * scale, dk * scale, xk0 / scale])
+    b, k1s, dks, xks = res.x
+    k_below = float(k1s / scale)
+    return (
+        float(xks * scale),
+        float(-b / k_below) if k_below else float(np.min(x)),
+        k_below,
+        float((k1s + dks) / scale),
+        float(res.fun @ res.fun),
+    )
 
 
 def fit(
@@ -160,11 +183,12 @@ def fit(
     knee: Knee | None = None
     line_ssr = float(np.sum((k * x_m + b - f_n) ** 2))
     hinge = _hinge(x_m, f_n)
-    if hinge is not None and hinge[3] * _HINGE_GAIN < line_ssr and hinge[1] < hinge[2]:
-        xk, k_below, _k_above, _ssr = hinge
-        above = x_m >= xk
+    if hinge is not None and hinge[4] * _HINGE_GAIN < line_ssr and 0 < hinge[2] < hinge[3]:
+        x_knee, x_zero, k_below, _k_above, _ssr = hinge
+        above = x_m >= x_knee
         (k, b), (k_std, b_std) = _affine(x_m[above], f_n[above])
-        knee = Knee(xk, k_below, "in data")
+        # its depth from where the softer part meets zero force: the surface, for a contact log
+        knee = Knee(x_knee - x_zero, k_below, "in data")
     elif not from_contact and b < -_INTERCEPT_SIGMAS * b_std:
         x_first = float(np.min(x_m))
         if 0.0 < -b / k < x_first:  # zero force short of the first point: softer before it

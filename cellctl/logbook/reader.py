@@ -9,6 +9,7 @@ Reads only the file it is given; ``recover`` writes only its output.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import struct
@@ -55,6 +56,7 @@ class LogData:
     complete: bool = True
     channel_counts: dict[str, int] = field(default_factory=dict)
     chunks: int = 0
+    corrupt_chunks: int = 0  # chunks that failed their size or CRC check (not read)
 
 
 @dataclass
@@ -64,7 +66,8 @@ class _Raw:
     schemas: dict[int, tuple[str, str, bytes]] = field(default_factory=dict)
     channels: dict[int, tuple[int, str, str]] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
-    chunks: list[bytes] = field(default_factory=list)  # decompressed records of complete chunks
+    buf: memoryview = field(default_factory=lambda: memoryview(b""))  # the whole file
+    chunk_spans: list[tuple[int, int]] = field(default_factory=list)  # contents of whole Chunks
     loose: list[bytes] = field(default_factory=list)  # messages outside chunks, as records
     complete: bool = False
     bad_chunks: int = 0
@@ -75,6 +78,12 @@ def _load(path: Path) -> bytes:
     try:
         return path.read_bytes()
     except FileNotFoundError:
+        partial = path.with_name(path.name + ".partial")
+        if partial.exists():
+            raise LogError(
+                f"{path} was never closed, only {partial} exists (its writer was stopped): "
+                f"run `cellctl log recover {partial}`"
+            ) from None
         raise LogError(f"no such log: {path}; check the path (cellctl writes FILE.mcap)") from None
     except IsADirectoryError:
         raise LogError(f"{path} is a directory, not an MCAP log") from None
@@ -82,33 +91,36 @@ def _load(path: Path) -> bytes:
         raise LogError(f"cannot read {path}: {exc.strerror}") from None
 
 
+def _define(raw: _Raw, view: memoryview, opcode: int, start: int) -> None:
+    """Note a Schema or Channel record (at the top level or inside a chunk)."""
+    if opcode == io.OP_SCHEMA:
+        (sid,) = struct.unpack_from("<H", view, start)
+        name, pos = io.read_str(view, start + 2)
+        enc, pos = io.read_str(view, pos)
+        (n,) = struct.unpack_from("<I", view, pos)
+        raw.schemas[sid] = (name, enc, bytes(view[pos + 4 : pos + 4 + n]))
+    else:
+        cid, sid = struct.unpack_from("<HH", view, start)
+        topic, pos = io.read_str(view, start + 4)
+        enc, pos = io.read_str(view, pos)
+        raw.channels[cid] = (sid, topic, enc)
+
+
 def _walk_file(path: Path) -> _Raw:
     buf = _load(path)
     if not buf.startswith(io.MAGIC):
         raise LogError(f"{path} is not an MCAP file (no MCAP magic at its start)")
-    raw = _Raw()
     view = memoryview(buf)
+    raw = _Raw(buf=view)
     try:
         for opcode, start, end in io.walk(view, len(io.MAGIC)):
-            if opcode == io.OP_SCHEMA:
-                (sid,) = struct.unpack_from("<H", view, start)
-                name, pos = io.read_str(view, start + 2)
-                enc, pos = io.read_str(view, pos)
-                (n,) = struct.unpack_from("<I", view, pos)
-                raw.schemas[sid] = (name, enc, bytes(view[pos + 4 : pos + 4 + n]))
-            elif opcode == io.OP_CHANNEL:
-                cid, sid = struct.unpack_from("<HH", view, start)
-                topic, pos = io.read_str(view, start + 4)
-                enc, pos = io.read_str(view, pos)
-                raw.channels[cid] = (sid, topic, enc)
+            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
+                _define(raw, view, opcode, start)
             elif opcode == io.OP_METADATA:
                 name, pos = io.read_str(view, start)
                 raw.metadata[name], _ = io.read_map(view, pos)
             elif opcode == io.OP_CHUNK:
-                try:
-                    raw.chunks.append(io.chunk_records(view, start, end))
-                except Exception:  # a corrupt chunk (e.g. a torn write): counted, not read
-                    raw.bad_chunks += 1
+                raw.chunk_spans.append((start, end))
             elif opcode == io.OP_MESSAGE:
                 raw.loose.append(bytes(view[start - 9 : end]))
             elif opcode == io.OP_DATA_END:
@@ -121,11 +133,27 @@ def _walk_file(path: Path) -> _Raw:
     return raw
 
 
-def _records(data: bytes, sample_channel: int | None) -> Iterator[tuple[int, Any]]:
-    """(channel, (offset, item)) per message: a run of sample records (numpy) or one record."""
+def _chunks(raw: _Raw) -> Iterator[bytes]:
+    """The decompressed records of each whole chunk, one at a time (memory: one chunk)."""
+    raw.bad_chunks = 0
+    for start, end in raw.chunk_spans:
+        try:
+            data = io.chunk_records(raw.buf, start, end)
+        except Exception:  # a corrupt chunk (e.g. a torn write): counted, not read
+            raw.bad_chunks += 1
+            continue
+        yield data
+
+
+def _records(data: bytes, raw: _Raw) -> Iterator[tuple[int, Any]]:
+    """(channel, (offset, item)) per message: a run of sample records (numpy) or one record.
+
+    Schema and Channel records met on the way (other writers put them in chunks) go to ``raw``.
+    """
     view = memoryview(data)
     pos = 0
     n = len(data)
+    sample_channel = _sample_channel(raw)
     while pos < n:
         opcode = data[pos]
         (length,) = struct.unpack_from("<Q", view, pos + 1)
@@ -133,6 +161,9 @@ def _records(data: bytes, sample_channel: int | None) -> Iterator[tuple[int, Any
         if end > n:
             raise ValueError("a record runs past the end of its chunk")
         if opcode != io.OP_MESSAGE:
+            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
+                _define(raw, view, opcode, pos + 9)
+                sample_channel = _sample_channel(raw)
             pos = end
             continue
         (cid,) = struct.unpack_from("<H", view, pos + 9)
@@ -157,23 +188,26 @@ def _sample_channel(raw: _Raw) -> int | None:
     return None
 
 
+def _topic(raw: _Raw, cid: int) -> str:
+    channel = raw.channels.get(cid)
+    return f"channel {cid}" if channel is None else channel[1]
+
+
 def _decode(raw: _Raw) -> LogData:
-    sample_cid = _sample_channel(raw)
-    topics = {cid: topic for cid, (_s, topic, _e) in raw.channels.items()}
-    counts = dict.fromkeys(topics.values(), 0)
-    blocks: list[np.ndarray] = []
+    counts = {topic: 0 for _s, topic, _e in raw.channels.values()}
+    blocks: list[np.ndarray] = []  # decoded rows of other writers' encodings
+    runs: list[np.ndarray] = []  # rows of the fixed-layout sample records
     others: list[tuple[int, bytes]] = []
     slow_class: Any = None
-    for data in [*raw.chunks, *raw.loose]:
-        for cid, (_pos, item) in _records(data, sample_cid):
+    for data in itertools.chain(_chunks(raw), raw.loose):
+        for cid, (_pos, item) in _records(data, raw):
+            topic = _topic(raw, cid)
             if isinstance(item, np.ndarray):
-                blocks.append(decode_records(item))
-                counts[topics[cid]] += item.shape[0]
+                runs.append(decode_records(item))
+                counts[topic] = counts.get(topic, 0) + item.shape[0]
                 continue
-            counts[topics.get(cid, f"channel {cid}")] = (
-                counts.get(topics.get(cid, f"channel {cid}"), 0) + 1
-            )
-            if cid == sample_cid:  # another writer's encoding of the same schema
+            counts[topic] = counts.get(topic, 0) + 1
+            if cid == _sample_channel(raw):  # another writer's encoding of the same schema
                 slow_class = slow_class or sample_message_class()
                 blocks.append(decode_message(item[31:], slow_class))
             else:
@@ -190,17 +224,25 @@ def _decode(raw: _Raw) -> LogData:
         (log_ns,) = struct.unpack_from("<Q", rec, 15)
         payload = rec[31:]
         t_s = None if anchor is None else anchor[1] + (log_ns - anchor[0]) / 1e9
-        if topics.get(cid) == "/cell/events":
+        if _topic(raw, cid) == "/cell/events":
             _ts, level, message, name = m.decode_log(payload)
             events.append(Event(log_ns, t_s, level, message, name))
-        elif topics.get(cid) == "/cell/diagnostics":
+        elif _topic(raw, cid) == "/cell/diagnostics":
             diagnostics.append({"log_time_ns": log_ns, **json.loads(payload)})
     events.sort(key=lambda e: e.log_time_ns)
-    samples = np.concatenate(blocks) if blocks else np.zeros(0, SAMPLE_DTYPE)
+    samples = np.empty(sum(r.size for r in runs), dtype=SAMPLE_DTYPE)
+    at = 0
+    for r in runs:  # slices, not np.concatenate: that is slow for structured arrays
+        samples[at : at + r.size] = r
+        at += r.size
+    if blocks:  # the generic path's rows (rare): merged in log order by PLC time
+        samples = np.concatenate([samples, *blocks])
+        samples = samples[np.argsort(samples["t_s"], kind="stable")]
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
     return LogData(
-        samples, events, raw.metadata, names, diagnostics, raw.complete, counts, len(raw.chunks)
-    )
+        samples, events, raw.metadata, names, diagnostics, raw.complete, counts,
+        len(raw.chunk_spans) - raw.bad_chunks, raw.bad_chunks,
+    )  # fmt: skip
 
 
 def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> LogData:
@@ -213,11 +255,17 @@ def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> Lo
             "to rebuild it from its complete chunks, or pass --recover to read them as they are"
         )
     try:
-        return _decode(raw)
+        log = _decode(raw)
     except (ValueError, KeyError, struct.error) as exc:
         raise LogError(
             f"{p} has a malformed record ({exc}); try `cellctl log recover {p}`"
         ) from None
+    if log.corrupt_chunks and not allow_partial:
+        raise LogError(
+            f"{p}: {log.corrupt_chunks} chunk(s) fail their CRC check: run "
+            f"`cellctl log recover {p}` to keep the good ones, or pass --recover to read them"
+        )
+    return log
 
 
 def sample_gaps(cycles: np.ndarray) -> tuple[list[dict[str, int]], int]:
@@ -241,6 +289,7 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         "file": str(path),
         "complete": log.complete,
         "chunks": log.chunks,
+        "corrupt_chunks": log.corrupt_chunks,
         "channels": log.channel_counts,
         "samples": int(log.samples.size),
         "start_t_s": float(t[0]) if t.size else None,
@@ -252,10 +301,10 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
     }
 
 
-def _chunk_index(data: bytes, sample_cid: int | None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+def _chunk_index(data: bytes, raw: _Raw) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     times: dict[int, list[np.ndarray]] = {}
     offsets: dict[int, list[np.ndarray]] = {}
-    for cid, (pos, item) in _records(data, sample_cid):
+    for cid, (pos, item) in _records(data, raw):
         if isinstance(item, np.ndarray):
             t = item["log_time"].astype(np.uint64)
             off = pos + np.arange(item.shape[0], dtype=np.uint64) * RECORD_BYTES
@@ -272,8 +321,11 @@ def recover(
 ) -> dict[str, Any]:
     """Rebuild a valid, indexed MCAP file at ``dst`` from the complete chunks of ``src``."""
     s = Path(src)
+    if not s.exists() and s.with_name(s.name + ".partial").exists():
+        s = s.with_name(s.name + ".partial")  # the name the pass was given; its writer died
     raw = _walk_file(s)
-    if raw.complete:
+    chunks = list(_chunks(raw))
+    if raw.complete and not raw.bad_chunks:
         raise LogError(
             f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)"
         )
@@ -285,7 +337,7 @@ def recover(
     if d.exists():
         raise LogError(f"{d} exists; choose another output with -o OUT (nothing was written)")
     tmp = d.with_name(d.name + ".recovering")
-    sample_cid = _sample_channel(raw)
+    indexes = [_chunk_index(data, raw) for data in chunks]  # also finds in-chunk definitions
     with open(tmp, "wb") as stream:
         out = io.McapFile(stream)
         out.start("cellctl log recover")
@@ -295,8 +347,8 @@ def recover(
             out.add_channel(cid, sid, topic, enc)
         for name, entries in raw.metadata.items():
             out.add_metadata(name, entries)
-        for data in raw.chunks:
-            out.write_chunk(data, _chunk_index(data, sample_cid))
+        for data, index in zip(chunks, indexes, strict=True):
+            out.write_chunk(data, index)
         out.close()
     os.replace(tmp, d)
     log = read_log(d)
@@ -304,7 +356,7 @@ def recover(
     return {
         "source": str(s),
         "output": str(d),
-        "chunks": len(raw.chunks),
+        "chunks": len(chunks),
         "corrupt_chunks": raw.bad_chunks,
         "samples": int(log.samples.size),
         "last_t_s": float(t[-1]) if t.size else None,
