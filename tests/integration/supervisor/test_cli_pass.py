@@ -101,7 +101,7 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
     try:
         log = tmp_path / "stall.mcap"
         proc = start_cellctl("pass", *own.args, "--preset", own.preset, "--log", str(log),
-                             "--json")  # fmt: skip
+                             "--json", "--dwell", "20")  # fmt: skip  # in contact until it stalls
         wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
         own.inject("delay", "2500")  # every answer 2.5 s late: the supervisor's requests time out
         time.sleep(1.0)
