@@ -182,6 +182,8 @@ def serve(args: argparse.Namespace) -> int:
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
+    if args.exit_with_stdin is not None:
+        _stop_when_stdin_closes(stop, args.exit_with_stdin)
     try:
         service.start()
     except OSError as exc:
@@ -197,6 +199,19 @@ def serve(args: argparse.Namespace) -> int:
     finally:
         service.stop()
     return 0
+
+
+def _stop_when_stdin_closes(stop: threading.Event, grace_s: float) -> None:
+    """Stop ``grace_s`` after standard input closes (the parent that started us has exited,
+    perhaps killed): the PLC keeps running meanwhile, so its heartbeat check can retract."""
+
+    def watch() -> None:
+        while sys.stdin.read(4096):
+            pass
+        stop.wait(grace_s)
+        stop.set()
+
+    threading.Thread(target=watch, name="stdin-watch", daemon=True).start()
 
 
 def inject(args: argparse.Namespace) -> int:
@@ -259,6 +274,12 @@ def main(argv: list[str] | None = None) -> int:
         "--allow-remote",
         action="store_true",
         help="allow --host to be a non-loopback address (serves other machines)",
+    )
+    p_serve.add_argument(
+        "--exit-with-stdin",
+        type=float,
+        metavar="GRACE_S",
+        help="stop GRACE_S seconds after standard input closes (for a parent process)",
     )
     p_inject = sub.add_parser("inject", help="send a fault/control command to a served cell")
     p_inject.add_argument("--debug", action="store_true", default=argparse.SUPPRESS)
