@@ -1,12 +1,13 @@
 """The logbook read by @mcap/core, the TypeScript MCAP reader Foxglove itself uses (via node).
 
 Needs ``node`` and ``npm ci`` in tests/unit/logbook/js (``.ci/run`` does it); skipped, and said
-so, when either is missing.
+so, when either is missing, except under CI, where a missing reader fails the test.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from pathlib import Path
@@ -18,10 +19,15 @@ from cellctl.logbook import log_info
 
 JS = Path(__file__).resolve().parent / "js"
 NODE = shutil.which("node")
-pytestmark = pytest.mark.skipif(
-    NODE is None or not (JS / "node_modules" / "@mcap" / "core").is_dir(),
-    reason="needs node and `npm ci` in tests/unit/logbook/js",
-)
+
+
+@pytest.fixture(autouse=True)
+def _reader_installed() -> None:
+    if NODE is None or not (JS / "node_modules" / "@mcap" / "core").is_dir():
+        missing = "node" if NODE is None else "@mcap/core (npm ci in tests/unit/logbook/js)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{missing} is missing under CI: .ci/run must install it")
+        pytest.skip(f"{missing} is not installed")
 
 
 def _read(*args: str | Path) -> dict[str, Any]:
