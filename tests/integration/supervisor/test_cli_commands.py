@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import socket
 from pathlib import Path
@@ -102,11 +103,9 @@ def test_a_version_mismatch_is_refused_unless_allowed(tmp_path: Path) -> None:
     plc = tmp_path / "plc"
     shutil.copytree(REPO / "plc", plc)
     gvl = plc / "CellCtl" / "CellPlc" / "GVLs" / "GVL_Ads.TcGVL"
-    text = gvl.read_text()
-    assert "sVersion : STRING(31) := '0.1.0'" in text
-    gvl.write_text(
-        text.replace("sVersion : STRING(31) := '0.1.0'", "sVersion : STRING(31) := '7.7.7'")
-    )
+    text, n = re.subn(r"(sVersion : STRING\(31\) := ')[^']*'", r"\g<1>7.7.7'", gvl.read_text())
+    assert n == 1
+    gvl.write_text(text)
     other = serve("--project", str(plc / "CellCtl" / "CellPlc" / "CellPlc.plcproj"))
     try:
         out = cellctl("status", "--ads", other.ads)
