@@ -5,10 +5,17 @@ velocity) that the PLC writes and the TxPDO (statusword, mode display, actual po
 velocity, error code) that it reads, with the scaling of the PLC parameters (increments per metre).
 
 Mechanics: the drive is a stiff velocity servo, modelled as a transport delay of ``delay_cycles``
-PLC cycles followed by a first-order lag ``tau_s`` from commanded to actual velocity, integrated
-with ``substeps`` sub-steps per cycle. Each sub-step uses the exact solution of the lag for a
-constant input, so the integration is stable for any ``tau_s``; the sub-steps exist so that an
-acceleration limit and the position limits act inside the cycle rather than once per cycle.
+PLC cycles followed by a lag from commanded to actual velocity, integrated with ``substeps``
+sub-steps per cycle, and a current limit ``accel_limit_m_per_s2`` that caps the acceleration.
+- ``model: first-order``: a first-order lag ``tau_s``. Each sub-step uses the exact solution of
+  the lag for a constant input, so the integration is stable for any ``tau_s``.
+- ``model: second-order``: a velocity loop closer to a real one,
+  ``v'' + 2 zeta w v' + w^2 v = w^2 u`` with ``zeta = damping_ratio`` and ``w = 2 zeta / tau_s``,
+  so ``tau_s`` stays the equivalent lag (a ramp input is followed ``tau_s`` late, as with the
+  first-order lag); semi-implicit Euler per sub-step, the acceleration state clamped by the
+  current limit.
+The sub-steps exist so that the acceleration limit and the position limits act inside the cycle
+rather than once per cycle.
 
 State machine (CiA 402, device control): the power stage follows the controlword commands
 (shutdown 0x06, switch on 0x07, enable operation 0x0F, disable voltage, quick stop 0x02, fault
@@ -53,6 +60,8 @@ _INT32_MOD = 1 << 32
 _INT32_MIN = -(1 << 31)
 _INT32_MAX = (1 << 31) - 1
 _VELOCITY_SNAP_M_PER_S = 1e-12  # far below one increment per second (1e-7 m/s)
+_ACCEL_SNAP_M_PER_S2 = 1e-9  # second-order model: settled when the acceleration is below this
+MODELS = ("first-order", "second-order")
 
 
 class DriveState(enum.IntEnum):
@@ -98,7 +107,9 @@ _POWERED = (
 class DriveParams:
     """Parameters of one drive and its axis (SI units)."""
 
-    tau_s: float = 0.060  # first-order velocity lag time constant
+    tau_s: float = 0.060  # velocity lag time constant (second order: the equivalent lag)
+    model: str = "first-order"  # lag structure: "first-order" or "second-order"
+    damping_ratio: float = 0.7  # second-order model: damping zeta of the velocity loop
     delay_cycles: int = 1  # transport delay of the target velocity, in PLC cycles
     substeps: int = 10  # integration sub-steps per PLC cycle
     increments_per_m: float = 10_000_000.0  # position and velocity scaling of the PDOs
@@ -144,11 +155,22 @@ class Drive:
             raise ValueError(f"tau_s must be > 0, got {params.tau_s}")
         if params.substeps < 1 or params.delay_cycles < 0:
             raise ValueError("substeps must be >= 1 and delay_cycles >= 0")
+        if params.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {params.model!r}")
+        if params.damping_ratio <= 0.0:
+            raise ValueError(f"damping_ratio must be > 0, got {params.damping_ratio}")
+        if params.accel_limit_m_per_s2 is not None and params.accel_limit_m_per_s2 <= 0.0:
+            raise ValueError(
+                f"accel_limit_m_per_s2 must be > 0 or None, got {params.accel_limit_m_per_s2}"
+            )
         self.params = params
         self.command = DriveCommand()
         self.feedback = DriveFeedback()
         self.position_m = position_m
         self.velocity_m_per_s = 0.0
+        self.acceleration_m_per_s2 = 0.0  # second-order model: the loop's acceleration state
+        self._second_order = params.model == "second-order"
+        self._omega_rad_per_s = 2.0 * params.damping_ratio / params.tau_s
         self.state = DriveState.NOT_READY_TO_SWITCH_ON
         self.error_code = ERROR_NONE
         self.power_ok = True  # main power / safe torque off chain closed
@@ -200,6 +222,7 @@ class Drive:
         if (
             target == 0.0
             and self.velocity_m_per_s == 0.0
+            and self.acceleration_m_per_s2 == 0.0
             and self.position_m == self._reported_position_m
             and self.state is not DriveState.QUICK_STOP_ACTIVE
             and (self.state, self.power_ok, self._warning, self._mode_display) == self._status_key
@@ -236,6 +259,9 @@ class Drive:
             return
         if not self.power_ok:
             target_m_per_s = 0.0  # power stage off: the holding brake stops the axis
+        if self._second_order:
+            self._integrate_second_order(target_m_per_s)
+            return
         if v == target_m_per_s:
             self.position_m = x + v * dt_s  # at steady state every sub-step is the same
             self._check_limits(target_m_per_s)
@@ -256,6 +282,35 @@ class Drive:
         self.velocity_m_per_s = v
         self._check_limits(target_m_per_s)
 
+    def _integrate_second_order(self, target_m_per_s: float) -> None:
+        """Second-order velocity loop, semi-implicit Euler per sub-step, |a| <= current limit."""
+        p = self.params
+        h = self._sub_dt_s
+        w = self._omega_rad_per_s
+        two_zeta_w = 2.0 * p.damping_ratio * w
+        w2 = w * w
+        a_max = p.accel_limit_m_per_s2
+        x = self.position_m
+        v = self.velocity_m_per_s
+        a = self.acceleration_m_per_s2
+        if v == target_m_per_s and a == 0.0:
+            self.position_m = x + v * self._cached_dt_s
+            self._check_limits(target_m_per_s)
+            return
+        for _ in range(p.substeps):
+            a += h * (w2 * (target_m_per_s - v) - two_zeta_w * a)
+            if a_max is not None and abs(a) > a_max:
+                a = math.copysign(a_max, a)  # the current limit saturates the loop
+            v_next = v + h * a
+            x += 0.5 * (v + v_next) * h
+            v = v_next
+        if abs(v - target_m_per_s) < _VELOCITY_SNAP_M_PER_S and abs(a) < _ACCEL_SNAP_M_PER_S2:
+            v, a = target_m_per_s, 0.0  # settled: later cycles take the steady-state path
+        self.position_m = x
+        self.velocity_m_per_s = v
+        self.acceleration_m_per_s2 = a
+        self._check_limits(target_m_per_s)
+
     def _integrate_quick_stop(self, dt_s: float) -> None:
         """Quick stop: ramp the velocity to zero at the quick-stop deceleration."""
         h = self._sub_dt_s
@@ -268,6 +323,7 @@ class Drive:
             v = v_next
         self.position_m = x
         self.velocity_m_per_s = v
+        self.acceleration_m_per_s2 = 0.0
         self._delay_line = [0.0] * len(self._delay_line)
 
     def _check_limits(self, target_m_per_s: float) -> None:

@@ -2,9 +2,12 @@
 
 The PLC reads six values in counts (force = counts / counts_per_n, torque = counts /
 counts_per_nm), a status word and a sample counter (ST_FtInput). The model adds to the true load
-on the tool: the tool's weight (``-m g`` along z, the sensor is above the tool), a constant bias
-(the zero offset that the PLC removes by taring in free space), and white Gaussian noise drawn
-from a seeded generator so runs are reproducible.
+on the tool what a real sensor mounted above the tool reads as well: the tool's weight (``-m g``
+along z) and its inertial force (``-m a``, ``a`` the tool's acceleration, so ``F_meas = F_contact
++ m (g - a)`` with ``g`` the gravity vector), a constant bias (the zero offset that the PLC removes
+by taring in free space), and white Gaussian noise drawn from a seeded generator so runs are
+reproducible. The inertial force acts at the tool's centre of mass; the model adds no torque
+for it (the torques are not used for control).
 
 Status word: 0 when healthy; bit 31 is the error summary and bit 17 flags saturation (a gauge
 beyond its calibrated range: the reading is clipped to the range). The sample counter advances
@@ -49,7 +52,7 @@ class SensorParams:
     noise_torque_nm: float = 0.005  # standard deviation per torque axis
     bias_n: Vec3 = (0.0, 0.0, 0.0)  # zero offset of the forces (removed by the PLC's tare)
     bias_nm: Vec3 = (0.0, 0.0, 0.0)
-    tool_mass_kg: float = 0.0  # mass below the sensor: reads as -m g along z
+    tool_mass_kg: float = 0.0  # mass below the sensor: reads as -m (g + a) along z, -m a else
     tool_length_m: float = 0.1  # sensor origin to tool tip, along -z (lever of contact forces)
     range_force_n: Vec3 = (330.0, 330.0, 990.0)  # calibrated range per force axis (±)
     range_torque_nm: Vec3 = (30.0, 30.0, 30.0)
@@ -117,8 +120,14 @@ class FtSensor:
         self.fault = SensorFault.NONE
 
     # ---- sampling ----------------------------------------------------------------------------
-    def step(self, dt_s: float, contact_force_n: Vec3) -> None:
-        """Advance ``dt_s``; take a sample for every sample instant that passed."""
+    def step(
+        self, dt_s: float, contact_force_n: Vec3, accel_m_per_s2: Vec3 = (0.0, 0.0, 0.0)
+    ) -> None:
+        """Advance ``dt_s``; take a sample for every sample instant that passed.
+
+        ``accel_m_per_s2`` is the tool's acceleration over the step: the sensor reads its
+        inertial force ``-m a`` with the contact force.
+        """
         self._since_sample_s += dt_s
         # The small tolerance keeps 1 ms cycles at 1 kHz from drifting a sample per few
         # thousand cycles through rounding of the accumulated time.
@@ -133,6 +142,11 @@ class FtSensor:
         if self.fault is SensorFault.GARBAGE:
             self._write_garbage()
             return
+        m = self.params.tool_mass_kg
+        if m != 0.0:
+            ax, ay, az = accel_m_per_s2
+            fx, fy, fz = contact_force_n
+            contact_force_n = (fx - m * ax, fy - m * ay, fz - m * az)
         self._sample(contact_force_n)
         if self.fault is SensorFault.CORRUPT_STATUS:
             r.status = self.corrupt_status_word

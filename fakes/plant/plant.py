@@ -2,8 +2,10 @@
 
 Axes 1..3 move the tool tip along base x, y, z (z up). Each PLC cycle the I/O writes the drives'
 RxPDOs into ``inputs``, calls ``step(dt_s)``, and copies ``outputs`` (TxPDOs, the sensor's input
-assembly, the E-stop chain) to the PLC. ``inputs.axes[i]`` and ``outputs.axes[i]`` are the drives'
-own command and feedback records, so nothing is copied inside the plant.
+assembly, the E-stop chain) to the PLC. The sensor reads the contact force, the tool's weight and
+its inertial force (the tool's acceleration over the cycle, from the drives' velocities).
+``inputs.axes[i]`` and ``outputs.axes[i]`` are the drives' own command and feedback records, so
+nothing is copied inside the plant.
 
 E-stop: pressing it opens the chain at once (``outputs.estop_ok`` is False); with
 ``estop_sto_delay_s`` set, the drives' safe torque off follows after that delay (a category 1
@@ -69,6 +71,7 @@ class Plant:
         self.time_s = 0.0
         self.cycle_count = 0
         self.contact_force_n: Vec3 = (0.0, 0.0, 0.0)  # true force of the surface on the tool
+        self.tool_accel_m_per_s2: Vec3 = (0.0, 0.0, 0.0)  # mean over the last cycle
         self._estop_pressed = False
         self._estop_elapsed_s = 0.0
         self._sample_force()
@@ -104,10 +107,18 @@ class Plant:
             if delay is not None and self._estop_elapsed_s >= delay:
                 for d in self.drives:
                     d.power_ok = False
+        v0 = self.velocity_m_per_s
         for d in self.drives:
             d.step(dt_s)
+        v1 = self.velocity_m_per_s
+        # the tool's mean acceleration over the cycle: the sensor reads its inertial force
+        self.tool_accel_m_per_s2 = (
+            (v1[0] - v0[0]) / dt_s,
+            (v1[1] - v0[1]) / dt_s,
+            (v1[2] - v0[2]) / dt_s,
+        )
         self._sample_force()
-        self.sensor.step(dt_s, self.contact_force_n)
+        self.sensor.step(dt_s, self.contact_force_n, self.tool_accel_m_per_s2)
         self.outputs.estop_ok = not self._estop_pressed
         self.time_s += dt_s
         self.cycle_count += 1
