@@ -34,3 +34,4 @@ params:
   fStiffnessMin: 500.0
   fStiffnessMax: 50000.0
   fTraverseLength: 0.0        # the pass test sets the 50 mm traverse itself
+  fToolMass: 0.8               # the plant's spindle and tool: weight and inertial force compensated

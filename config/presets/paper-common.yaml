@@ -24,3 +24,4 @@ params:
   fEpsilon: 0.001
   fForceLimit: 90.0           # group 1 peaks at ~61 N: the limit must let the paper's spike happen
   fTraverseLength: 0.0        # stay in CONTACT: the paper's runs only touch and hold
+  fToolMass: 0.8               # the plant's spindle and tool: weight and inertial force compensated
