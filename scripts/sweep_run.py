@@ -20,6 +20,9 @@ import yaml
 
 from cellctl.metrics import contact_metrics, max_deviation_n
 from fakes.cell import Cell
+from fakes.config import load_sim
+from fakes.iomap import IoMap
+from fakes.plant import Plant
 from scripts.cell_driver import (
     CONFIG_DIR,
     IO_MAP,
@@ -49,17 +52,36 @@ MAXIMA = ("peak_force_n", "contact_time_s", "settle_after_contact_s", "liftoffs"
 _STATUS = ("fPosX", "fPosY", "fPosZ", "fVelX", "fVelY", "fVelZ", "fFx", "fFy", "fFz")
 
 
+# Files every case needs, read once in the parent before the children fork (YAML parsing
+# would otherwise cost each case about as much as a second of simulated time).
+_PLANT_FILES: dict[str, dict[str, Any]] = {}
+_PRESETS: dict[str, dict[str, Any]] = {}
+_IO_MAPS: dict[str, IoMap] = {}
+
+
+def _prepare(cases: Sequence[SweepCase]) -> None:
+    for case in cases:
+        if case.plant not in _PLANT_FILES:
+            path = CONFIG_DIR / "plants" / f"{case.plant}.yaml"
+            _PLANT_FILES[case.plant] = yaml.safe_load(path.read_text())
+        if case.preset not in _PRESETS:
+            _PRESETS[case.preset] = load_preset(case.preset)
+    if IO_MAP not in _IO_MAPS:
+        _IO_MAPS[IO_MAP] = IoMap.from_file(CONFIG_DIR / IO_MAP)
+
+
 def new_case_cell(case: SweepCase) -> Cell:
     """A fresh cell for the case: cold-start PLC, the plant file with the overrides merged in."""
-    plant_file = CONFIG_DIR / "plants" / f"{case.plant}.yaml"
-    plant = deep_merge(yaml.safe_load(plant_file.read_text()), case.plant_overrides)
+    _prepare([case])
     sim = {
-        "plant": plant,
+        "plant": deep_merge(_PLANT_FILES[case.plant], case.plant_overrides),
         "scenario": case.scenario,
         "plc_project": str(PLC_PROJECT),
         "io_map": IO_MAP,
     }
-    return Cell.from_config(sim, base_dir=CONFIG_DIR, runtime=take_fresh_runtime())
+    config = load_sim(sim, base_dir=CONFIG_DIR)
+    plant = Plant(config.plant_params)
+    return Cell(take_fresh_runtime(), plant, _IO_MAPS[IO_MAP], config=config)
 
 
 class _Recorder:
@@ -83,7 +105,7 @@ def run_case(case: SweepCase, out_dir: Path) -> dict[str, Any]:
     """Compose, arm, run the pass for ``duration_s`` from START_PASS; the case's row."""
     cell = new_case_cell(case)
     drv = CellDriver(cell)
-    params = {**load_preset(case.preset), **case.params}
+    params = {**_PRESETS[case.preset], **case.params}
     drv.commit_params(params)
     drv.request("ARM")
     drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), timeout_s=3.0, what="ready")
@@ -188,6 +210,7 @@ def _run_one(job: tuple[SweepCase, Path]) -> dict[str, Any]:
 def run_grid(cases: Sequence[SweepCase], out_dir: Path, jobs: int = 2) -> list[dict[str, Any]]:
     """Every case on its own cold-start PLC, ``jobs`` at a time, rows in case order."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    _prepare(cases)
     return map_isolated(_run_one, [(c, out_dir) for c in cases], jobs)
 
 

@@ -6,7 +6,7 @@ description: GUARDED robust to servo lag, drive limits, inertia, stiff and slopi
 defaults:
   plant: fast-cell
   preset: guarded-fast-cell
-  duration_s: 3.0
+  duration_s: 2.5               # covers contact, settling and the 1 s oscillation window
   targets: {peak_force_n: 12.5, contact_time_s: 1.0, settle_after_contact_s: 0.35,
             liftoffs: 0, no_oscillation: true, no_fault: true}
 cases:
@@ -47,21 +47,21 @@ cases:
     plant: paper-cell
     preset: guarded-paper-cell
     plant_overrides: {drive: {tau_s: 0.040}}
-    duration_s: 4.0
+    duration_s: 3.5
     targets: &paper {peak_force_n: 14.0, contact_time_s: 2.3, settle_after_contact_s: 1.0,
                      liftoffs: null, no_oscillation: null}
     matrix: &paper_grid {surface_offset_mm: [-5, 0, 5], stiffness_n_per_m: [1000, 3000, 19163]}
   - name: paper-lag-60ms
     plant: paper-cell
     preset: guarded-paper-cell
-    duration_s: 4.0
+    duration_s: 3.5
     targets: *paper
     matrix: *paper_grid
   - name: paper-lag-90ms
     plant: paper-cell
     preset: guarded-paper-cell
     plant_overrides: {drive: {tau_s: 0.090}}
-    duration_s: 4.0
+    duration_s: 3.5
     targets: *paper
     matrix: *paper_grid
   # a 50 mm traverse at 20 mm/s, mu 0.3, on a surface tilted along and across the path
@@ -69,25 +69,25 @@ cases:
     preset: guarded-fast-cell-pass
     scenario: {stiffness_n_per_m: 19163, friction_mu: 0.3,
                surface_normal: [-0.0871557, 0.0, 0.9961947]}
-    duration_s: 6.0
+    duration_s: 5.0
     targets: &traverse {traverse_band_n: 1.5, completes: true, settle_after_contact_s: null}
   - name: tilt-along-10deg
     preset: guarded-fast-cell-pass
     scenario: {stiffness_n_per_m: 19163, friction_mu: 0.3,
                surface_normal: [-0.1736482, 0.0, 0.9848078]}
-    duration_s: 6.0
+    duration_s: 5.0
     targets: *traverse
   - name: tilt-across-5deg
     preset: guarded-fast-cell-pass
     scenario: {stiffness_n_per_m: 19163, friction_mu: 0.3,
                surface_normal: [0.0, -0.0871557, 0.9961947]}
-    duration_s: 6.0
+    duration_s: 5.0
     targets: *traverse
   - name: tilt-across-10deg
     preset: guarded-fast-cell-pass
     scenario: {stiffness_n_per_m: 19163, friction_mu: 0.3,
                surface_normal: [0.0, -0.1736482, 0.9848078]}
-    duration_s: 6.0
+    duration_s: 5.0
     targets: *traverse
   # several things at once: lag +50 %, 3 cycles delay, k 50 000, surface 5 mm high, 2 kg tool
   - name: combined

@@ -375,3 +375,53 @@ def test_statusword_always_decodes_to_the_state_and_enable_passes_switched_on(
             assert before in (DriveState.SWITCHED_ON, DriveState.QUICK_STOP_ACTIVE)
         if drive.state not in (DriveState.OPERATION_ENABLED, DriveState.QUICK_STOP_ACTIVE):
             assert not drive.feedback.statusword & (1 << 12)
+
+
+def _ramp_lag_s(drive: Drive, ramp_m_per_s2: float, cycles: int) -> float:
+    """Command a velocity ramp; the lag of the actual velocity behind it at the end [s]."""
+    target = 0.0
+    for _ in range(cycles):
+        target += ramp_m_per_s2 * CYCLE_S
+        drive.command.target_velocity = round(target * INC_PER_M)
+        drive.step(CYCLE_S)
+    # the drive follows the target of one cycle ago (transport delay) by the lag
+    return (target - ramp_m_per_s2 * CYCLE_S - drive.velocity_m_per_s) / ramp_m_per_s2
+
+
+@pytest.mark.parametrize("model", ["first-order", "second-order"])
+def test_tau_is_the_equivalent_lag_of_both_models(model: str) -> None:
+    drive = enabled_drive(tau_s=0.02, model=model, damping_ratio=0.7)
+    # a target held over each cycle (zero-order hold) reaches the servo half a cycle early
+    assert _ramp_lag_s(drive, 1.0, 300) == pytest.approx(0.02 - 0.5 * CYCLE_S, abs=1e-4)
+
+
+def test_second_order_overshoots_a_step_as_its_damping_says() -> None:
+    zeta = 0.5
+    drive = enabled_drive(tau_s=0.02, model="second-order", damping_ratio=zeta)
+    drive.command.target_velocity = int(0.1 * INC_PER_M)
+    peak = 0.0
+    for _ in range(300):
+        drive.step(CYCLE_S)
+        peak = max(peak, drive.velocity_m_per_s)
+    overshoot = math.exp(-math.pi * zeta / math.sqrt(1.0 - zeta * zeta))  # 16.3 %
+    assert peak / 0.1 - 1.0 == pytest.approx(overshoot, abs=0.005)
+    assert drive.velocity_m_per_s == pytest.approx(0.1, rel=1e-3)
+
+
+def test_second_order_respects_the_current_limit() -> None:
+    a_max = 2.0
+    drive = enabled_drive(tau_s=0.01, model="second-order", accel_limit_m_per_s2=a_max)
+    drive.command.target_velocity = int(0.2 * INC_PER_M)
+    v_prev = drive.velocity_m_per_s
+    for _ in range(200):
+        drive.step(CYCLE_S)
+        assert drive.velocity_m_per_s - v_prev <= a_max * CYCLE_S * (1 + 1e-9)
+        v_prev = drive.velocity_m_per_s
+    assert drive.velocity_m_per_s == pytest.approx(0.2, rel=1e-3)
+
+
+def test_unknown_model_or_damping_is_refused() -> None:
+    with pytest.raises(ValueError, match="model must be one of first-order, second-order"):
+        Drive(DriveParams(model="third-order"))
+    with pytest.raises(ValueError, match="damping_ratio must be > 0"):
+        Drive(DriveParams(model="second-order", damping_ratio=0.0))

@@ -137,3 +137,14 @@ def test_garbage_has_healthy_status_and_random_counts() -> None:
 def test_scaling_that_overflows_a_dint_is_refused() -> None:
     with pytest.raises(ValueError, match="DINT"):
         FtSensor(SensorParams(counts_per_n=1e7))
+
+
+def test_the_sensor_reads_the_tools_inertial_force() -> None:
+    # F_meas = F_contact + m (g - a): a 2 kg tool braking a downward motion (a = +5 m/s^2 along
+    # z) reads 10 N less along z than at rest, and 2 N less along x for a = +1 m/s^2
+    s = quiet(tool_mass_kg=2.0)
+    s.step(0.001, (0.0, 0.0, 3.0), (1.0, 0.0, 5.0))
+    r = s.reading
+    assert r.fz == round((3.0 - 2.0 * (GRAVITY_M_PER_S2 + 5.0)) * CPF)
+    assert r.fx == round(-2.0 * CPF)
+    assert r.fy == 0

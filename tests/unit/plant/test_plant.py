@@ -136,3 +136,20 @@ def test_sensor_fault_injection_through_the_plant() -> None:
     plant.corrupt_sensor(garbage=True)
     plant.step(CYCLE_S)
     assert plant.outputs.ft.status == 0
+
+
+def test_the_sensor_reads_the_tools_inertial_force_while_braking() -> None:
+    mass_kg = 2.0
+    plant = make_plant(
+        sensor=SensorParams(noise_force_n=0.0, noise_torque_nm=0.0, tool_mass_kg=mass_kg),
+        start_position_m=(0.0, 0.0, 0.2),
+    )
+    enable_all(plant)
+    at_rest_n = plant.sensor.last_force_n[2]
+    for cmd in plant.inputs.axes[2:]:
+        cmd.target_velocity = int(-0.1 * INC_PER_M)  # start moving down: the tool accelerates
+    for _ in range(5):
+        plant.step(CYCLE_S)
+    az = plant.tool_accel_m_per_s2[2]
+    assert az < -1.0  # accelerating downwards through the lag
+    assert plant.sensor.last_force_n[2] - at_rest_n == pytest.approx(-mass_kg * az, rel=1e-9)
