@@ -145,6 +145,29 @@ def _pass_on_a_tilted_surface() -> None:
     assert drv.cell.plant.surface_distance_m == pytest.approx(0.05, abs=1e-3)
 
 
+def _pass_on_a_surface_tilted_unexpectedly() -> None:
+    # The PLC expects a level part; the true one rises 10 degrees along the 50 mm traverse
+    # (3.5 mm/s at 20 mm/s): the slope tracker keeps the TRUE normal force in the band.
+    tilt = math.radians(10.0)
+    q1 = (-math.sin(tilt), 0.0, math.cos(tilt))
+    drv = CellDriver(new_cell("fast-cell", 0.0, 19163.0, friction_mu=0.3, surface_normal=q1))
+    drv.commit_params(load_preset("guarded-fast-cell-pass"))
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    true_n: list[float] = []
+
+    def on_traverse(cell: Any) -> None:
+        if drv.state() == "TRAVERSE":
+            true_n.append(float(cell.plant.normal_force_n))
+
+    drv.cell.add_hook(on_traverse)
+    drv.request("START_PASS")
+    drv.wait_for(lambda: drv.state() == "IDLE", 8.0, "the pass to end in IDLE")
+    assert drv.fault() == "NONE"
+    assert len(true_n) > 2000  # 50 mm at 20 mm/s
+    assert max(abs(f - F_D_N) for f in true_n) <= TRAVERSE_BAND_N
+
+
 def _hold_freezes_the_traverse_and_keeps_the_force() -> None:
     drv = _start(friction_mu=0.3, traverse_m=0.05)
     drv.request("START_PASS")
@@ -293,6 +316,10 @@ def test_full_pass_holds_the_force_on_the_traverse_and_lifts_off_cleanly() -> No
 
 def test_pass_on_a_tilted_surface() -> None:
     run_isolated(_pass_on_a_tilted_surface)
+
+
+def test_pass_on_a_surface_tilted_unexpectedly() -> None:
+    run_isolated(_pass_on_a_surface_tilted_unexpectedly)
 
 
 def test_hold_freezes_the_traverse_and_keeps_the_force() -> None:
