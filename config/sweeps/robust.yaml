@@ -25,6 +25,12 @@ cases:
     params: {fAccelMax: 2.0}
     targets: {contact_time_s: 1.2}
     matrix: *grid
+  # the same drive, but the operator's fAccelMax stays 5 m/s^2: the PLC plans with what it sees
+  # the drives reach (no impact; the approach is slower than with the limit known)
+  - name: accel-2-observed
+    plant_overrides: {drive: {accel_limit_m_per_s2: 2.0}}
+    targets: {contact_time_s: null}
+    matrix: {surface_offset_mm: [-5, 0, 5], stiffness_n_per_m: [500, 1000, 3000, 19163, 50000]}
   - name: accel-3
     plant_overrides: {drive: {accel_limit_m_per_s2: 3.0}}
     params: {fAccelMax: 3.0}
