@@ -4,6 +4,8 @@ name: fast-cell
 description: Cartesian cell with a 20 ms servo lag; k_e 1000, 3000 or 19163 N/m
 drive:                          # every axis; per-axis overrides under "axes"
   tau_s: 0.020                  # first-order velocity lag [s]
+  model: first-order            # lag structure (second-order: damping_ratio, tau_s the equivalent lag)
+  damping_ratio: 0.7            # used by the second-order model only
   delay_cycles: 1               # transport delay of the target velocity [cycles]
   substeps: 10                  # integration sub-steps per 1 ms cycle
   increments_per_m: 10000000    # 0.1 um per increment, position and velocity (PLC parameter)

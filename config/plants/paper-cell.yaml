@@ -5,6 +5,8 @@ name: paper-cell
 description: Cartesian cell of the paper; servo lag 60 ms, rigid workpiece k_e 19163 N/m
 drive:                          # every axis; per-axis overrides under "axes"
   tau_s: 0.060                  # first-order velocity lag [s]
+  model: first-order            # lag structure (second-order: damping_ratio, tau_s the equivalent lag)
+  damping_ratio: 0.7            # used by the second-order model only
   delay_cycles: 1               # transport delay of the target velocity [cycles]
   substeps: 10                  # integration sub-steps per 1 ms cycle
   increments_per_m: 10000000    # 0.1 um per increment, position and velocity (PLC parameter)
