@@ -4,7 +4,8 @@ The PLC writes ``ST_Sample`` records into ``GVL_Ads.aSamples`` (its layout is re
 or the ``plc/`` declarations, never copied here). The stream turns every record it reads into one
 row of this dtype, so the logbook, replay, metrics and plots work on one shape of data, whoever
 produced it (a real CX5130, the simulated cell over ADS, or the in-process cell). Field names carry
-units where the ST names do not; ``SAMPLE_FIELDS`` maps each row field to its ``ST_Sample`` member.
+units where the ST names do not; ``SAMPLE_FIELDS`` maps each row field to its ``ST_Sample`` member
+(a member an older PLC program lacks reads as NaN).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ SAMPLE_FIELDS: dict[str, str] = {
     "state": "eState",  # E_CellState value
     "contact": "bContact",  # contact flag
     "stiffness_n_per_m": "fStiffness",  # online stiffness estimate k_hat [N/m]
+    "tau_estimate_s": "fTauEstimate",  # servo lag identified online [s]
 }
 
 SAMPLE_DTYPE = np.dtype(
@@ -44,6 +46,7 @@ SAMPLE_DTYPE = np.dtype(
         ("state", np.int16),
         ("contact", np.bool_),
         ("stiffness_n_per_m", np.float64),
+        ("tau_estimate_s", np.float64),
     ]
 )
 assert SAMPLE_DTYPE.names == tuple(SAMPLE_FIELDS)

@@ -178,11 +178,12 @@ class SampleStream:
 def to_rows(plc: np.ndarray) -> np.ndarray:
     """``ST_Sample`` records (a numpy array with the PLC's member names) as ``SAMPLE_DTYPE``."""
     out = np.zeros(len(plc), dtype=SAMPLE_DTYPE)
+    names = plc.dtype.names or ()
     for field, member in SAMPLE_FIELDS.items():
-        out[field] = plc[member]
+        out[field] = plc[member] if member in names else np.nan
     return out
 
 
 def _fill(out: np.ndarray, k: int, sample: dict[str, Any]) -> None:
     for field, member in SAMPLE_FIELDS.items():
-        out[field][k] = sample[member]
+        out[field][k] = sample.get(member, np.nan)

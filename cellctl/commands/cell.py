@@ -26,6 +26,7 @@ STATUS_FIELDS = {
     "fPosY": "y_m",
     "fPosZ": "z_m",
     "fStiffness": "stiffness_n_per_m",
+    "fTauEstimate": "tau_estimate_s",
     "nCycleCount": "cycle_count",
 }
 

@@ -34,6 +34,7 @@ _LAYOUT: list[tuple[str, int, int, str]] = [
     ("state", _FDP.TYPE_SFIXED32, 5, "<i4"),
     ("contact", _FDP.TYPE_BOOL, 0, "u1"),  # a bool varint is one byte: 0 or 1
     ("stiffness_n_per_m", _FDP.TYPE_DOUBLE, 1, "<f8"),
+    ("tau_estimate_s", _FDP.TYPE_DOUBLE, 1, "<f8"),  # servo lag identified online [s]
 ]
 assert tuple(name for name, *_ in _LAYOUT) == SAMPLE_DTYPE.names
 
