@@ -362,6 +362,9 @@ class ProjectCompiler(ResolveMixin):
         )
 
     def _link_base(self, info: PouInfo) -> None:
+        if info.kind is PouKind.INTERFACE:
+            self._link_interface(info)
+            return
         if info.model is None or not info.model.extends:
             return
         ext = info.model.extends
@@ -402,6 +405,19 @@ class ProjectCompiler(ResolveMixin):
                 )
             )
             depth += 1
+
+    def _link_interface(self, info: PouInfo) -> None:
+        """INTERFACE I EXTENDS J, K: I's members include J's and K's (methods and properties)."""
+        for name in info.interfaces:
+            key = name.split(".", 1)[1] if name.split(".")[0].lower() in self.libs else name
+            base = self.pous.get(key.lower())
+            if base is None or base.kind is not PouKind.INTERFACE:
+                what = "not declared" if base is None else "not an INTERFACE"
+                raise PlcLoadError(info.loc, f"{info.name} EXTENDS {name}, which is {what}",
+                                   "declare the interface or reference its library")  # fmt: skip
+            if base is info or info in base.itf_bases:
+                raise PlcLoadError(info.loc, f"{info.name} inherits from itself", "")
+            info.itf_bases.append(base)
 
     def stmts_assign_tmpl(self, g: ExprGen, place: Ex, t: Any, node: Any) -> str:
         from fakes.softplc.stmts import assign_template

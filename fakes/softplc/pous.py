@@ -71,6 +71,7 @@ class PouInfo:
     library: str | None = None
     interfaces: list[str] = field(default_factory=list)
     attributes: dict[str, str] = field(default_factory=dict)
+    itf_bases: list[PouInfo] = field(default_factory=list)  # an INTERFACE's EXTENDS list
 
     def own_var(self, name: str) -> DeclItem | None:
         key = name.lower()
@@ -95,6 +96,10 @@ class PouInfo:
             if key in cur.methods:
                 return cur.methods[key]
             cur = cur.base
+        for itf in self.itf_bases:  # an interface inherits its bases' methods
+            found = itf.find_method(name)
+            if found is not None:
+                return found
         return None
 
     def find_prop(self, name: str) -> PropInfo | None:
@@ -104,6 +109,10 @@ class PouInfo:
             if key in cur.props:
                 return cur.props[key]
             cur = cur.base
+        for itf in self.itf_bases:  # and their properties
+            found = itf.find_prop(name)
+            if found is not None:
+                return found
         return None
 
     def find_action(self, name: str) -> CallableInfo | None:

@@ -315,10 +315,13 @@ def _float_text(v: float, digits: int) -> str:
         return "NaN"
     if v in (math.inf, -math.inf):
         return "INF" if v > 0 else "-INF"
+    # TwinCAT keeps a decimal point in whole values (LREAL_TO_STRING(1.0) = '1.0') and writes
+    # the exponent as E+nn: the shortest text with at most ``digits`` significant digits
     text = f"{v:.{digits}g}"
-    if "e" not in text and "." not in text:
-        return text
-    return text
+    mantissa, e, exp = text.partition("e")
+    if "." not in mantissa:
+        mantissa += ".0"
+    return mantissa + ("E" + exp if e else "")
 
 
 def _str_to_int(s: str) -> int:

@@ -26,6 +26,7 @@ from fakes.softplc.model import ArrayType, PouKind, PouType, ProgramModel, VarSe
 LIBRARY_NAME = "TcUnit"
 ST_SOURCE = Path(__file__).parent / "lib" / "tcunit.st"
 SUITE_BASE = "FB_TESTSUITE"
+DISABLED_PREFIX = "DISABLED_"
 _STATE_KEY = "tcunit"
 
 _FLOAT_TYPES = ("LREAL", "REAL")
@@ -43,10 +44,11 @@ class TestResult:
     asserts: int = 0
     failures: list[str] = field(default_factory=list)
     cycles: int = 0  # cycles in which TEST() ran while the test was unfinished
+    skipped: bool = False  # named DISABLED_...: TcUnit neither runs its asserts nor waits for it
 
     @property
     def passed(self) -> bool:
-        return self.finished and not self.failures
+        return self.finished and not self.failures and not self.skipped
 
 
 @dataclass
@@ -208,6 +210,8 @@ def _test(rt: Any, name: str) -> bool:
     test = suite.tests.get(name)
     if test is None:
         test = suite.tests[name] = TestResult(suite.path, name)
+        if name.upper().startswith(DISABLED_PREFIX):  # TcUnit: skipped, counted as finished
+            test.skipped = test.finished = True
     if not test.finished:
         test.cycles += 1
     st.current_test = test
@@ -363,6 +367,7 @@ class Case:
     id: str
     passed: bool
     message: str
+    skipped: bool = False
 
 
 def cases(st: TcUnitState, max_cycles: int) -> list[Case]:
@@ -374,7 +379,9 @@ def cases(st: TcUnitState, max_cycles: int) -> list[Case]:
         if problems:
             out.append(Case(f"{suite.path}::<suite>", False, "\n".join(problems)))
         for test in suite.tests.values():
-            if test.passed:
+            if test.skipped:
+                out.append(Case(f"{suite.path}::{test.name}", False, "disabled", skipped=True))
+            elif test.passed:
                 out.append(Case(f"{suite.path}::{test.name}", True, f"{test.asserts} asserts"))
             elif test.failures:
                 out.append(Case(f"{suite.path}::{test.name}", False, "\n".join(test.failures)))
