@@ -140,13 +140,59 @@ def init_code(pc: Any, g: ExprGen, t: Any, node: Any, loc: SourceLocation | None
     return coerce(ex, t, loc or SourceLocation(g.ctx.file, 0), "initial value", pc.pous)
 
 
+def _split_nested(value: Any) -> tuple[Any, list[Any]]:
+    """blark reads ``(a := (b := 1), c := 2, d := 3)`` as a := [(b := 1), [c := 2, d := 3]]
+    (and ``(a := x, b := y)`` inside another as a := [x, b := y]): the value, and the
+    ``name := value`` pairs that really belong to the enclosing structure."""
+    if not (isinstance(value, tf.ArrayInitialization) and not value.brackets):
+        return value, []
+    elems = value.elements
+    if len(elems) < 2 or elems[0].count is not None:
+        return value, []
+    first = elems[0].element
+    if isinstance(first, tf.BinaryOperation) and str(first.op) == ":=":
+        return value, []
+    siblings: list[Any] = []
+
+    def collect(items: list[Any]) -> bool:
+        for el in items:
+            e = el.element
+            if el.count is not None:
+                return False
+            if isinstance(e, tf.ArrayInitialization) and not e.brackets:
+                if not collect(e.elements):
+                    return False
+            elif isinstance(e, tf.BinaryOperation) and str(e.op) == ":=":
+                siblings.append(e)
+            else:
+                return False
+        return True
+
+    if not collect(elems[1:]):
+        return value, []
+    return first, siblings
+
+
 def _struct_pairs(node: Any) -> list[tuple[str, Any]] | None:
+    if (
+        isinstance(node, tf.ArrayInitialization)
+        and not getattr(node, "brackets", True)
+        and len(node.elements) == 1
+        and node.elements[0].count is None
+    ):  # blark reads a nested (a := 1, b := 2) as an unbracketed list around the structure
+        return _struct_pairs(node.elements[0].element)
     if isinstance(node, tf.StructureInitialization):
         out = []
         for el in node.elements:
             if el.name is None:
                 return None
-            out.append((str(el.name), el.value))
+            value, siblings = _split_nested(el.value)
+            out.append((str(el.name), value))
+            for extra in siblings:
+                pairs = _struct_pairs(tf.ParenthesizedExpression(extra))
+                if pairs is None:
+                    return None
+                out.extend(pairs)
         return out
     if isinstance(node, tf.ParenthesizedExpression):
         e = node.expr

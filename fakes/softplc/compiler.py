@@ -7,6 +7,7 @@ Python source for every struct, function block, program, function and global lis
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import blark.transform as tf
@@ -307,13 +308,21 @@ class ProjectCompiler(ResolveMixin):
                 mname,
                 u.file,
                 loc,
-                items,
+                [d for d in items if d.var.section is not VarSection.INST],
                 mbody,
                 ret,
                 pyname=f"_m_{mname.lower()}",
                 owner=info,
                 kind="method",
             )
+            for d in items:
+                if d.var.section is VarSection.INST:
+                    # kept per instance (TwinCAT allocates them in the FB), initialised once; the
+                    # hidden name has a double underscore, which no ST identifier can have
+                    hidden = DeclItem(replace(d.var, name=f"{mname}__{d.var.name}"), d.init_node)
+                    ci.inst_vars[d.var.name.lower()] = hidden
+                    info.items.append(hidden)
+                    info.model.vars.append(hidden.var)
             if lib is not None:
                 impl = lib.functions.get(f"{info.name}.{mname}".lower())
                 if impl is not None:

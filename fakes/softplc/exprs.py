@@ -245,6 +245,9 @@ class ExprGen(OperatorMixin):
             if ctx.owner.base is None:
                 raise self.err(node, f"SUPER^ in {ctx.owner.name}, which EXTENDS nothing", "")
             return Ex("self", ctx.owner.base.model, kind="super", extra={"pou": ctx.owner.base})
+        inst = ctx.callable.inst_vars.get(key) if ctx.callable is not None else None
+        if inst is not None and ctx.callable is not None and ctx.callable.owner is not None:
+            return self.auto_deref(self.member_ex("self", inst, ctx.callable.owner, inside=True))
         if ctx.owner is not None:
             found = ctx.owner.find_var(name)
             if found is not None:

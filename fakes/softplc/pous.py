@@ -24,6 +24,8 @@ class CallableInfo:
     impl_ctx: bool = False
     owner: PouInfo | None = None
     kind: str = "function"  # function | method | get | set | action
+    # a METHOD's VAR_INST: name as written -> the hidden member of the owner's instance
+    inst_vars: dict[str, DeclItem] = field(default_factory=dict)
 
     @property
     def inputs(self) -> list[DeclItem]:

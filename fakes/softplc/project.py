@@ -289,7 +289,9 @@ def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit
     owner: SourceUnit | None = None
     for item in code.items:
         if isinstance(item, (tf.FunctionBlock, tf.Program, tf.Function, tf.Interface)):
-            owner = SourceUnit(str(item.name), item, file, body=item.body, library=library)
+            owner = SourceUnit(
+                str(item.name), item, file, body=getattr(item, "body", None), library=library
+            )
             owner.comments = comments
             units.append(owner)
         elif isinstance(item, tf.DataTypeDeclaration):

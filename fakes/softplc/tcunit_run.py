@@ -37,7 +37,7 @@ def _unfinished_message(suite_broken: bool, errors: list[str], max_cycles: int) 
 
 
 def test_failure(test: TestResult, suite: Any, max_cycles: int) -> str | None:
-    """Why ``test`` failed (its assertion messages, or why it never finished); None if it did not."""
+    """Why ``test`` failed (its assertion messages, or why it never finished), else None."""
     if test.skipped or test.passed:
         return None
     if test.failures:

@@ -1,0 +1,29 @@
+(* Tc2_EtherCAT: the distributed-clock time functions that EtherCAT code uses (the soft PLC has
+   no EtherCAT master; its DC time is the PLC's simulated time, see stdlibs.py). *)
+
+TYPE T_DCTIME64 : ULINT; END_TYPE  (* ns since 2000-01-01 00:00:00 *)
+
+TYPE T_DCTIME32 : UDINT; END_TYPE
+
+FUNCTION F_GetCurDcTaskTime64 : T_DCTIME64
+END_FUNCTION
+
+FUNCTION F_GetCurDcTickTime64 : T_DCTIME64
+END_FUNCTION
+
+FUNCTION F_GetActualDcTime64 : T_DCTIME64
+END_FUNCTION
+
+(* 'YYYY-MM-DD-hh:mm:ss.nnnnnnnnn' *)
+FUNCTION DCTIME64_TO_STRING : STRING(29)
+VAR_INPUT
+    in : T_DCTIME64;
+END_VAR
+END_FUNCTION
+
+FUNCTION DCTIME64_TO_DCTIME32 : T_DCTIME32
+VAR_INPUT
+    in : T_DCTIME64;
+END_VAR
+DCTIME64_TO_DCTIME32 := ULINT_TO_UDINT(in);
+END_FUNCTION
