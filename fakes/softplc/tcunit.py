@@ -27,6 +27,7 @@ LIBRARY_NAME = "TcUnit"
 ST_SOURCE = Path(__file__).parent / "lib" / "tcunit.st"
 SUITE_BASE = "FB_TESTSUITE"
 DISABLED_PREFIX = "DISABLED_"
+SUITE_CASE = "::<suite>"  # the id suffix of a suite-level problem
 _STATE_KEY = "tcunit"
 
 _FLOAT_TYPES = ("LREAL", "REAL")
@@ -377,7 +378,7 @@ def cases(st: TcUnitState, max_cycles: int) -> list[Case]:
         if not suite.tests and not suite.broken:
             problems.append("the suite ran no TEST()")
         if problems:
-            out.append(Case(f"{suite.path}::<suite>", False, "\n".join(problems)))
+            out.append(Case(f"{suite.path}{SUITE_CASE}", False, "\n".join(problems)))
         for test in suite.tests.values():
             if test.skipped:
                 out.append(Case(f"{suite.path}::{test.name}", False, "disabled", skipped=True))

@@ -1,7 +1,9 @@
 """The cell's ST unit tests (TcUnit suites under plc/.../POUs/Tests/), one pytest case per TEST.
 
 The project is loaded and every suite run to completion once, at collection, so that each ST test
-shows up as its own case with the assertion messages on failure. A project that does not load
+shows up as its own case with the assertion messages on failure. The cases come from the same
+``run_suites``/``cases`` as ``python -m fakes.softplc PROJECT --tcunit``; a DISABLED_ test is
+reported as skipped, never as passed. A project that does not load
 is a failing case (``load``), and so is a project in which no ST test ran (``no-tests``).
 """
 
@@ -42,5 +44,7 @@ def _outcomes() -> list[Any]:
 
 @pytest.mark.parametrize("case", _outcomes())
 def test_st_unit(case: Any) -> None:
+    if case.skipped:
+        pytest.skip(f"{case.id}: {case.message}")
     if not case.passed:
         pytest.fail(f"{case.id}: {case.message}", pytrace=False)

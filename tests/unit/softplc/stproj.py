@@ -54,6 +54,7 @@ class Gvl:
 class Itf:
     decl: str
     methods: list[str] = field(default_factory=list)
+    props: list[str] = field(default_factory=list)  # PROPERTY declarations, each with a Get
 
     @property
     def name(self) -> str:
@@ -144,6 +145,13 @@ def write_project(
                 f'\n    <Method Name="{m.split()[1].rstrip(":")}" Id="{_guid()}">'
                 f"\n      <Declaration>{_cdata(m)}</Declaration>\n    </Method>"
                 for m in obj.methods
+            )
+            ms += "".join(
+                f'\n    <Property Name="{p.split()[1].rstrip(":")}" Id="{_guid()}">'
+                f"\n      <Declaration>{_cdata(p)}</Declaration>"
+                f'\n      <Get Name="Get" Id="{_guid()}"><Declaration>{_cdata("")}</Declaration>'
+                "</Get>\n    </Property>"
+                for p in obj.props
             )
             xml = (
                 f'  <Itf Name="{obj.name}" Id="{_guid()}">\n'

@@ -1,0 +1,133 @@
+"""Semantics public TwinCAT libraries rely on, each in ST written here: VAR_INST kept per
+instance, LREAL_TO_STRING's decimal point, interfaces that EXTEND interfaces with properties,
+nested structure initialisers, the Tc2_EtherCAT DC time and Tc3_Module result codes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from fakes.softplc import PlcLoadError, load_project
+from tests.unit.softplc.stproj import Dut, Itf, Pou, run_main, write_project
+
+FB_COUNTER = Pou(
+    "FUNCTION_BLOCK FB_Counter\nVAR\n    nDummy : INT;\nEND_VAR",
+    "",
+    methods=[
+        (
+            "METHOD Count : INT\nVAR_INST\n    nCalls : INT := 100;\n    fbTon : TON;\nEND_VAR\n"
+            "VAR\n    nLocal : INT;\nEND_VAR",
+            "nCalls := nCalls + 1;\nnLocal := nLocal + 1;  // a plain VAR starts again each call\n"
+            "fbTon(IN := TRUE, PT := T#3MS);\n"
+            "Count := nCalls * 10 + nLocal + SEL(fbTon.Q, 0, 1000);",
+        )
+    ],
+)
+
+
+def test_var_inst_of_a_method_keeps_its_value_per_instance(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fbA : FB_Counter;\n    fbB : FB_Counter;\n    nA : INT;\n    nB : INT;\nEND_VAR",
+        "nA := fbA.Count();\nnA := fbA.Count();\nnB := fbB.Count();",
+        FB_COUNTER,
+        cycles=1,
+    )
+    # TwinCAT: initialised once (:= 100), kept between calls, one copy per FB instance
+    assert rt.read("MAIN.nA") == 1021
+    assert rt.read("MAIN.nB") == 1011
+
+
+def test_a_ton_in_var_inst_elapses_over_cycles(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fbA : FB_Counter;\n    nA : INT;\nEND_VAR",
+        "nA := fbA.Count();",
+        FB_COUNTER,
+        cycles=5,
+    )
+    # call 5 at t = 4 ms: the 3 ms timer (started at t = 0) has elapsed (+1000), nCalls = 105
+    assert rt.read("MAIN.nA") == 2051
+
+
+@pytest.mark.parametrize(
+    ("expr", "text"),
+    [
+        ("LREAL_TO_STRING(1.0)", "1.0"),
+        ("LREAL_TO_STRING(-2.0)", "-2.0"),
+        ("LREAL_TO_STRING(0.0)", "0.0"),
+        ("LREAL_TO_STRING(1.5)", "1.5"),
+        ("LREAL_TO_STRING(1.0 / 3.0)", "0.333333333333333"),
+        ("REAL_TO_STRING(0.25)", "0.25"),
+        ("LREAL_TO_STRING(1.0E20)", "1.0E+20"),
+        ("TO_STRING(3.0)", "3.0"),
+    ],
+)
+def test_real_to_string_keeps_a_decimal_point(tmp_path: Path, expr: str, text: str) -> None:
+    rt = run_main(tmp_path, "VAR\n    s : STRING;\nEND_VAR", f"s := {expr};")
+    assert rt.read("MAIN.s") == text
+
+
+I_VEC = Itf("INTERFACE I_Vec", props=["PROPERTY x : LREAL"])
+I_QUAT = Itf("INTERFACE I_Quat EXTENDS I_Vec", props=["PROPERTY w : LREAL"])
+FB_QUAT = Pou(
+    "FUNCTION_BLOCK FB_Quat IMPLEMENTS I_Quat\nVAR\n    fx : LREAL := 2.0;\n"
+    "    fw : LREAL := 5.0;\nEND_VAR",
+    "",
+    props=[("PROPERTY x : LREAL", "x := fx;", None), ("PROPERTY w : LREAL", "w := fw;", None)],
+)
+F_SUM = Pou("FUNCTION F_Sum : LREAL\nVAR_INPUT\n    q : I_Quat;\nEND_VAR", "F_Sum := q.w + q.x;")
+
+
+def test_an_interface_inherits_the_properties_of_the_one_it_extends(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fbQ : FB_Quat;\n    f : LREAL;\nEND_VAR",
+        "f := F_Sum(fbQ);",
+        I_VEC,
+        I_QUAT,
+        FB_QUAT,
+        F_SUM,
+    )
+    assert rt.read("MAIN.f") == 7.0
+
+
+def test_extending_an_unknown_interface_names_it(tmp_path: Path) -> None:
+    bad = Itf("INTERFACE I_Bad EXTENDS I_Nowhere")
+    with pytest.raises(PlcLoadError, match=r"I_Bad.TcIO:\d+: I_Bad EXTENDS I_Nowhere"):
+        run_main(tmp_path, "VAR\n    n : INT;\nEND_VAR", "n := 1;", bad)
+
+
+ST_INNER = Dut("TYPE ST_Inner :\nSTRUCT\n    a : INT;\n    b : INT;\nEND_STRUCT\nEND_TYPE")
+ST_OUTER = Dut(
+    "TYPE ST_Outer :\nSTRUCT\n    i1 : ST_Inner;\n    i2 : ST_Inner;\n    n : INT;\n"
+    "    s : STRING;\nEND_STRUCT\nEND_TYPE"
+)
+
+
+def test_nested_structure_initialisers(tmp_path: Path) -> None:
+    decl = (
+        "VAR\n    st : ST_Outer := (i1 := (a := 1, b := 2), i2 := (a := 3, b := 4),\n"
+        "        n := 5, s := 'six');\nEND_VAR"
+    )
+    rt = run_main(tmp_path, decl, ";", ST_INNER, ST_OUTER)
+    assert rt.read("MAIN.st") == {
+        "i1": {"a": 1, "b": 2},
+        "i2": {"a": 3, "b": 4},
+        "n": 5,
+        "s": "six",
+    }
+
+
+def test_dc_time_and_its_text(tmp_path: Path) -> None:
+    main = Pou(
+        "PROGRAM MAIN\nVAR\n    t : T_DCTIME64;\n    s : STRING(29);\n    ok : BOOL;\nEND_VAR",
+        "t := F_GetCurDcTaskTime64();\ns := DCTIME64_TO_STRING(in := t);\n"
+        "ok := SUCCEEDED(S_OK) AND FAILED(E_FAIL);",
+    )
+    libs = ["Tc2_Standard", "Tc2_System", "Tc2_EtherCAT", "Tc3_Module"]
+    rt = load_project(write_project(tmp_path, main, libraries=libs))
+    rt.run(3)  # the third cycle starts at t = 2 ms
+    assert rt.read("MAIN.s") == "2026-01-01-00:00:00.002000000"
+    assert rt.read("MAIN.ok") is True
