@@ -66,6 +66,42 @@ def snapshot(v: Any, t: Any, model: ProgramModel) -> Any:
     return repr(v)
 
 
+Snapshot = Callable[[Any], Any]
+
+
+def _plain(v: Any) -> Any:
+    return v if isinstance(v, (bool, int, float, str)) or v is None else repr(v)
+
+
+def snapshot_fn(t: Any, model: ProgramModel, cache: dict[int, Snapshot]) -> Snapshot:
+    """``snapshot`` for values of type ``t`` compiled once (the type's members are resolved
+    here, not per call); ``cache`` keeps one function per type object of the model."""
+    t = unalias(t)
+    hit = cache.get(id(t))
+    if hit is not None:
+        return hit
+    fn: Snapshot
+    if isinstance(t, ArrayType):
+        elem = snapshot_fn(t.element, model, cache)
+        scalar = elem is _plain
+
+        def fn(v: Any) -> Any:
+            return [_plain(x) for x in v] if scalar else [elem(x) for x in v]
+
+    elif isinstance(t, (StructType, PouType)):
+        parts = [(m.name, snapshot_fn(m.type, model, cache)) for m in _members(t, model)]
+
+        def fn(v: Any) -> Any:
+            if v is None:
+                return None
+            return {name: part(getattr(v, name)) for name, part in parts}
+
+    else:
+        fn = _plain
+    cache[id(t)] = fn
+    return fn
+
+
 def check_value(value: Any, t: Any, path: str) -> Any:
     """``value`` converted to the representation of ``t``, or TypeError/ValueError."""
     t = unalias(t)
@@ -119,16 +155,33 @@ class Located:
         return "".join(f".{v}" if k == "attr" else f"[{v}]" for k, v in self.steps)
 
 
-def locate(model: ProgramModel, path: str) -> Located:
+Roots = dict[str, tuple[str, dict[str, VarDecl]]]
+
+
+def roots_of(model: ProgramModel) -> Roots:
+    """Every GVL and PROGRAM by lower-case name: (declared name, variables by lower-case name)."""
+
+    def by_name(decls: list[VarDecl]) -> dict[str, VarDecl]:
+        out: dict[str, VarDecl] = {}
+        for v in decls:
+            out.setdefault(v.name.lower(), v)
+        return out
+
+    roots: Roots = {p.name.lower(): (p.name, by_name(_members(p, model))) for p in model.programs}
+    for g in model.globals:
+        roots.setdefault(g.name.lower(), (g.name, by_name(list(g.vars))))
+    return roots
+
+
+def locate(model: ProgramModel, path: str, roots: Roots | None = None) -> Located:
     """Resolve ``GVL.var.member[i]`` against the program model; raises KeyError saying why."""
     parts = path.split(".")
     head = parts[0].strip().lower()
-    roots = [(g.name, g.vars) for g in model.globals]
-    roots += [(p.name, _members(p, model)) for p in model.programs]
-    root = next((r for r in roots if r[0].lower() == head), None)
+    root = (roots if roots is not None else roots_of(model)).get(head)
     if root is None or len(parts) < 2:
         raise KeyError(f"{path}: no GVL or PROGRAM {parts[0]!r}")
-    root_name, members = root
+    root_name, top_vars = root
+    members: list[VarDecl] = []
     steps: list[tuple[str, Any]] = []
     t: Any = None
     top: VarDecl | None = None
@@ -141,7 +194,9 @@ def locate(model: ProgramModel, path: str) -> Located:
             members = _members(t, model)
             if not members:
                 raise KeyError(f"{path}: {name} is not below a struct or FB")
-        decl = next((v for v in members if v.name.lower() == name.lower()), None)
+            decl = next((v for v in members if v.name.lower() == name.lower()), None)
+        else:
+            decl = top_vars.get(name.lower())
         if decl is None:
             if n == 0:
                 raise KeyError(f"{path}: no member {name}: {root_name} has no variable {name!r}")
@@ -175,12 +230,13 @@ class Accessors:
         self.model = model
         self.instances = instances
         self.cache: dict[str, tuple[Getter, Setter, Any]] = {}
+        self.roots = roots_of(model)
 
     def resolve(self, path: str) -> tuple[Getter, Setter, Any]:
         hit = self.cache.get(path)
         if hit is not None:
             return hit
-        where = locate(self.model, path)
+        where = locate(self.model, path, self.roots)
         getter, setter = _compile_steps(
             self.instances[where.root], list(where.steps), where.type, path, self.model
         )

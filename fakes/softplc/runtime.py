@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from fakes.softplc import rtlib, stdlibs
-from fakes.softplc.access import Accessors, snapshot
+from fakes.softplc.access import Accessors, Snapshot, snapshot_fn
 from fakes.softplc.codegen import ModuleGen
 from fakes.softplc.compiler import ProjectCompiler
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
@@ -38,6 +38,7 @@ class Runtime:
         self._ns: dict[str, Any] = {}
         self._task_configs: list[TaskConfig] = []
         self._acc: Accessors
+        self._snapshots: dict[int, Snapshot] = {}  # compiled per type of the model
 
     # -- running -------------------------------------------------------------------------------
     @property
@@ -110,7 +111,7 @@ class Runtime:
         """The value at a full path (``GVL.var``, ``MAIN.fb.out``, ``MAIN.aBuf[-2]``); structs and
         FB instances as dicts, arrays as lists (copies)."""
         getter, _setter, t = self._acc.resolve(name)
-        return snapshot(getter(), t, self.model)
+        return snapshot_fn(t, self.model, self._snapshots)(getter())
 
     def write(self, name: str, value: Any) -> None:
         """Store ``value`` (checked against the declared type) at a full path."""
