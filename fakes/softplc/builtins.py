@@ -294,6 +294,22 @@ def _sizeof(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     return Ex(repr(size), ELEMENTARY["UDINT"], const=size)
 
 
+@builtin("LOWER_BOUND", "UPPER_BOUND")
+def _bound(g: ExprGen, args: list[Ex], node: Any) -> Ex:
+    """LOWER_BOUND(arr, dim) / UPPER_BOUND(arr, dim): the declared bounds, a DINT constant."""
+    name = str(node.name).upper()
+    _nargs(g, args, 2, node, name)
+    t = unalias(args[0].type)
+    if not isinstance(t, ArrayType):
+        raise g.err(node, f"{name} of a {getattr(t, 'name', t)}", "pass an array")
+    dim = args[1].const
+    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= len(t.dims):
+        raise g.err(node, f"{name} dimension {args[1].code}",
+                    f"a constant 1..{len(t.dims)}")  # fmt: skip
+    v = t.dims[dim - 1][0 if name == "LOWER_BOUND" else 1]
+    return Ex(repr(v), ELEMENTARY["DINT"], const=v)
+
+
 @builtin("TIME", "LTIME")
 def _now(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     """TIME() / LTIME(): the time at the start of the task cycle, ms (32 bit) / ns (64 bit)."""
@@ -406,10 +422,19 @@ def _memcpy(g: ExprGen, args: list[Ex], node: Any) -> Ex:
 @builtin("__ISVALIDREF")
 def _isvalid(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 1, node, "__ISVALIDREF")
-    holder = args[0].extra.get("ref_holder")
-    if holder is None:
-        raise g.err(node, "__ISVALIDREF of something that is not a REFERENCE", "")
-    return Ex(f"({holder.code} is not None)", BOOL)
+    from fakes.softplc.model import VarSection
+
+    a = args[0]
+    holder = a.extra.get("ref_holder")
+    if holder is not None:
+        return Ex(f"({holder.code} is not None)", BOOL)
+    decl = a.decl
+    if decl is not None and decl.section is VarSection.IN_OUT:
+        if a.extra.get("local"):  # a FUNCTION's or METHOD's: every call must pass a variable
+            return Ex("True", BOOL, const=True)
+        if a.extra.get("inside"):  # an FB's: bound by a call, unset before the first one
+            return Ex(f"(self.{decl.name} is not None)", BOOL)
+    raise g.err(node, "__ISVALIDREF of something that is not a REFERENCE or VAR_IN_OUT", "")
 
 
 _TYPE_NAMES = "|".join(sorted([*ELEMENTARY, *ELEMENTARY_ALIASES, "STRING"], key=len, reverse=True))

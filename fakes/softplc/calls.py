@@ -22,6 +22,29 @@ def _pname(p: Any) -> str | None:
     return str(p.name.name) if p.name is not None else None
 
 
+_ONE_INPUT = ("ABS", "SQRT", "LN", "LOG", "EXP", "SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN")
+# The parameter names of the standard functions (IEC 61131-3, Beckhoff's Tc2_Standard docs)
+STD_PARAMS: dict[str, tuple[str, ...]] = {
+    "LEN": ("STR",),
+    "LEFT": ("STR", "SIZE"),
+    "RIGHT": ("STR", "SIZE"),
+    "MID": ("STR", "LEN", "POS"),
+    "CONCAT": ("STR1", "STR2"),
+    "INSERT": ("STR1", "STR2", "POS"),
+    "DELETE": ("STR", "LEN", "POS"),
+    "REPLACE": ("STR1", "STR2", "L", "P"),
+    "FIND": ("STR1", "STR2"),
+    "SEL": ("G", "IN0", "IN1"),
+    "LIMIT": ("MN", "IN", "MX"),
+    "EXPT": ("IN1", "IN2"),
+    "MEMCPY": ("DESTADDR", "SRCADDR", "N"),
+    "MEMMOVE": ("DESTADDR", "SRCADDR", "N"),
+    "MEMSET": ("DESTADDR", "FILLBYTE", "N"),
+    **{f: ("IN", "N") for f in ("SHL", "SHR", "ROL", "ROR")},
+    **{f: ("IN",) for f in (*_ONE_INPUT, "TRUNC", "TRUNC_INT", "MOVE")},
+}
+
+
 class Calls:
     def __init__(self, pc: ProjectCompiler) -> None:
         self.pc = pc
@@ -59,7 +82,7 @@ class Calls:
                 t = self._type_arg(g, node.parameters[0].value)
                 if t is not None:
                     return self._builtin(g, c.code, [Ex("None", t)], node)
-            args = [self._positional(g, p, node) for p in node.parameters]
+            args = [g.expr(v) for v in self._builtin_values(g, c.code, node)]
             return self._builtin(g, c.code, args, node)
         if c.kind == "pou" and c.extra["pou"].kind is PouKind.FUNCTION:
             fn = c.extra["pou"].func
@@ -118,14 +141,34 @@ class Calls:
         except PlcLoadError:
             return None
 
-    def _positional(self, g: ExprGen, p: Any, node: Any) -> Ex:
+    def _builtin_values(self, g: ExprGen, name: str, node: Any) -> list[Any]:
+        """The argument expressions of a standard function in parameter order: positional, or
+        named with the documented parameter names (``LEN(STR := s)``, ``LIMIT(MN := 0, ...)``)."""
+        params = list(node.parameters)
+        named = [p for p in params if isinstance(p, tf.InputParameterAssignment) and p.name]
+        if not named:
+            return [self._positional(g, p, node).value for p in params]
+        order = STD_PARAMS.get(name.upper()) or (("IN",) if conversion(name) else None)
+        if order is None or len(named) != len(params):
+            raise g.err(node, f"named arguments in a call of {node.name}",
+                        "pass them all by position" if order is None
+                        else f"name all of them: {', '.join(order)}")  # fmt: skip
+        given = {str(p.name).upper(): p.value for p in named}
+        unknown = sorted(set(given) - set(order))
+        missing = [n for n in order if n not in given]
+        if unknown or missing:
+            what = f"unknown {', '.join(unknown)}" if unknown else f"missing {', '.join(missing)}"
+            raise g.err(node, f"{node.name}: {what}", f"its parameters are {', '.join(order)}")
+        return [given[n] for n in order]
+
+    def _positional(self, g: ExprGen, p: Any, node: Any) -> Any:
         if not isinstance(p, tf.InputParameterAssignment) or p.name is not None:
             raise g.err(
                 node,
                 f"named argument in a call of {node.name}",
                 "standard functions take positional arguments",
             )
-        return g.expr(p.value)
+        return p
 
     def _builtin(self, g: ExprGen, name: str, args: list[Ex], node: Any) -> Ex:
         conv = conversion(name)

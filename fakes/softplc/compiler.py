@@ -81,12 +81,12 @@ class ProjectCompiler(ResolveMixin):
     def build_model(self) -> ProgramModel:
         for u in self.units:
             self._register(u)
+        for u in self.units:  # constants first: array bounds in any list or STRUCT may use them
+            if u.decl == "GVL":
+                self._build_gvl(u, constants_only=True)
         for u in self.units:
             if isinstance(u.decl, tf.DataTypeDeclaration):
                 self._fill_type(u)
-        for u in self.units:  # constants first: array bounds in any list may use them
-            if u.decl == "GVL":
-                self._build_gvl(u, constants_only=True)
         for u in self.units:
             if u.decl == "GVL":
                 self._build_gvl(u)

@@ -205,6 +205,9 @@ class TypeTable:
         return t
 
 
+SIZEOF_QUALIFIER = "__SIZEOF__"
+
+
 def const_eval(node: Any, lookup: Callable[[str, str | None], Any] | None) -> Any:
     """Evaluate a constant expression (literals, operators, CONSTANT variables, enum values)."""
     if isinstance(node, tf.Literal):
@@ -239,6 +242,15 @@ def const_eval(node: Any, lookup: Callable[[str, str | None], Any] | None) -> An
         and isinstance(node.elements[0], tf.FieldSelector)
     ):
         return lookup(str(node.elements[0].field.name), str(node.name.name))
+    if (
+        isinstance(node, tf.FunctionCall)
+        and str(node.name).upper() == "SIZEOF"
+        and len(node.parameters) == 1
+        and lookup is not None
+    ):  # SIZEOF(type) in a constant: asked of the lookup as the pseudo-qualifier __SIZEOF__
+        arg = node.parameters[0].value
+        if isinstance(arg, tf.SimpleVariable):
+            return lookup(str(arg.name), SIZEOF_QUALIFIER)
     if isinstance(node, tf.EnumeratedValue) and lookup is not None:
         name = str(node.name)
         if "." in name:

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from fakes.softplc.declarations import DeclItem, NotConstant, TypeTable, const_eval
+from fakes.softplc.declarations import (
+    SIZEOF_QUALIFIER,
+    DeclItem,
+    NotConstant,
+    TypeTable,
+    const_eval,
+)
 from fakes.softplc.errors import PlcLoadError
 from fakes.softplc.model import ElementaryType, EnumType, PouKind, PouType, StructType
 from fakes.softplc.pous import GvlInfo, PouInfo
@@ -80,6 +86,8 @@ class ResolveMixin:
 
     def _const_lookup(self, name: str, qual: str | None) -> Any:
         key = name.lower()
+        if qual == SIZEOF_QUALIFIER:
+            return self._const_sizeof(name)
         if qual is not None:
             q = qual.lower()
             t = self.types.types.get(q)
@@ -111,6 +119,22 @@ class ResolveMixin:
             if "qualified_only" not in et.attributes:
                 return val
         raise NotConstant(name)
+
+    def _const_sizeof(self, name: str) -> int:
+        """SIZEOF(type) while declarations are read: types whose size needs no layout."""
+        from fakes.softplc.model import StringType
+
+        try:
+            t = unalias(self.types.named(name, None))
+        except PlcLoadError:
+            raise NotConstant(f"SIZEOF({name}) of a variable") from None
+        if isinstance(t, EnumType):
+            t = t.base
+        if isinstance(t, ElementaryType):
+            return t.size
+        if isinstance(t, StringType):
+            return t.length + 1
+        raise NotConstant(f"SIZEOF({name}) of a STRUCT or FB in a declaration")
 
     # ==== name resolution used by the expression compiler ======================================
     def user_function(self, name: str) -> PouInfo | None:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from fakes.softplc import PlcLoadError, load_project
-from tests.unit.softplc.stproj import Dut, Itf, Pou, run_main, write_project
+from tests.unit.softplc.stproj import Dut, Gvl, Itf, Pou, run_main, write_project
 
 FB_COUNTER = Pou(
     "FUNCTION_BLOCK FB_Counter\nVAR\n    nDummy : INT;\nEND_VAR",
@@ -131,3 +131,54 @@ def test_dc_time_and_its_text(tmp_path: Path) -> None:
     rt.run(3)  # the third cycle starts at t = 2 ms
     assert rt.read("MAIN.s") == "2026-01-01-00:00:00.002000000"
     assert rt.read("MAIN.ok") is True
+
+
+def test_standard_functions_take_their_documented_parameter_names(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    s : STRING := 'hello';\n    n : INT;\n    t : STRING;\n    k : INT;\nEND_VAR",
+        "n := LEN(STR := s);\nt := MID(STR := s, LEN := 3, POS := 2);\n"
+        "k := LIMIT(MN := 0, IN := 42, MX := 10);",
+    )
+    assert (rt.read("MAIN.n"), rt.read("MAIN.t"), rt.read("MAIN.k")) == (5, "ell", 10)
+
+
+def test_a_wrong_parameter_name_of_a_standard_function_is_named(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"MAIN.TcPOU:\d+: LEN: unknown S .*STR"):
+        run_main(tmp_path, "VAR\n    n : INT;\nEND_VAR", "n := LEN(S := 'x');")
+
+
+def test_isvalidref_of_var_in_out(tmp_path: Path) -> None:
+    fb = Pou(
+        "FUNCTION_BLOCK FB_V\nVAR_IN_OUT\n    x : INT;\nEND_VAR\nVAR_OUTPUT\n    bValid : BOOL;\n"
+        "END_VAR",
+        "bValid := __ISVALIDREF(x);",
+    )
+    fn = Pou("FUNCTION F_R : INT\nVAR_IN_OUT\n    x : INT;\nEND_VAR",
+             "IF __ISVALIDREF(x) THEN\n    F_R := x;\nEND_IF")  # fmt: skip
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fb : FB_V;\n    n : INT := 4;\n    r : INT;\n    bBefore : BOOL := TRUE;\n"
+        "    bAfter : BOOL;\nEND_VAR",
+        "bBefore := fb.bValid;\nfb(x := n);\nbAfter := fb.bValid;\nr := F_R(n);",
+        fb,
+        fn,
+    )
+    assert (rt.read("MAIN.bBefore"), rt.read("MAIN.bAfter"), rt.read("MAIN.r")) == (False, True, 4)
+
+
+def test_gvl_constants_and_sizeof_size_arrays_in_structs_and_constants(tmp_path: Path) -> None:
+    gvl = Gvl("GVL_Dim", "VAR_GLOBAL CONSTANT\n    nRows : INT := 3;\nEND_VAR")
+    dut = Dut(
+        "TYPE ST_Table :\nSTRUCT\n    aRow : ARRAY[1..GVL_Dim.nRows] OF LREAL;\n"
+        "    aRaw : ARRAY[1..nRows * SIZEOF(LREAL)] OF BYTE;\nEND_STRUCT\nEND_TYPE"
+    )
+    rt = run_main(
+        tmp_path,
+        "VAR CONSTANT\n    nBytes : UDINT := SIZEOF(DINT) * 2 + SIZEOF(T_MaxString);\nEND_VAR\n"
+        "VAR\n    st : ST_Table;\n    n : UDINT;\n    m : DINT;\nEND_VAR",
+        "n := nBytes;\nm := UPPER_BOUND(st.aRaw, 1) + UPPER_BOUND(st.aRow, 1);",
+        gvl,
+        dut,
+    )
+    assert (rt.read("MAIN.n"), rt.read("MAIN.m")) == (264, 27)
