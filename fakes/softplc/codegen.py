@@ -142,35 +142,34 @@ def init_code(pc: Any, g: ExprGen, t: Any, node: Any, loc: SourceLocation | None
 
 def _split_nested(value: Any) -> tuple[Any, list[Any]]:
     """blark reads ``(a := (b := 1), c := 2, d := 3)`` as a := [(b := 1), [c := 2, d := 3]]
-    (and ``(a := x, b := y)`` inside another as a := [x, b := y]): the value, and the
-    ``name := value`` pairs that really belong to the enclosing structure."""
+    (and ``(a := 1, b := 2, c := 3)`` as a := [[1, [b := 2, c := 3]]], nested variously): the
+    value, and the ``name := value`` pairs that really belong to the enclosing structure."""
     if not (isinstance(value, tf.ArrayInitialization) and not value.brackets):
         return value, []
-    elems = value.elements
-    if len(elems) < 2 or elems[0].count is not None:
-        return value, []
-    first = elems[0].element
-    if isinstance(first, tf.BinaryOperation) and str(first.op) == ":=":
-        return value, []
-    siblings: list[Any] = []
+    leaves: list[Any] = []
 
-    def collect(items: list[Any]) -> bool:
-        for el in items:
-            e = el.element
+    def flatten(node: Any) -> bool:
+        for el in node.elements:
             if el.count is not None:
                 return False
+            e = el.element
             if isinstance(e, tf.ArrayInitialization) and not e.brackets:
-                if not collect(e.elements):
+                if not flatten(e):
                     return False
-            elif isinstance(e, tf.BinaryOperation) and str(e.op) == ":=":
-                siblings.append(e)
             else:
-                return False
+                leaves.append(e)
         return True
 
-    if not collect(elems[1:]):
+    if not flatten(value) or len(leaves) < 2:
         return value, []
-    return first, siblings
+
+    def is_pair(e: Any) -> bool:
+        return isinstance(e, tf.BinaryOperation) and str(e.op) == ":="
+
+    first, rest = leaves[0], leaves[1:]
+    if is_pair(first) or not all(is_pair(e) for e in rest):
+        return value, []
+    return first, rest
 
 
 def _struct_pairs(node: Any) -> list[tuple[str, Any]] | None:

@@ -117,6 +117,11 @@ class TypeTable:
             raise PlcLoadError(loc, f"type {raw} is not supported by the soft PLC", "use STRING")
         t = self.types.get(raw.lower())
         if t is None:
+            from fakes.softplc.libnames import missing_library_hint
+
+            lib_hint = missing_library_hint(raw)
+            if lib_hint is not None:
+                raise PlcLoadError(loc, f"unknown type {raw}", lib_hint)
             hint = "declare it in a DUT or check the library references"
             if self.missing_libs:
                 hint += f" (the soft PLC lacks {', '.join(self.missing_libs)})"

@@ -187,6 +187,11 @@ class ResolveMixin:
         qenum = [et.name for et, _ in self.enum_values.get(key, [])]
         if qenum:
             raise g.err(node, f"{name} must be qualified", f"write {qenum[0]}.{name}")
+        from fakes.softplc.libnames import missing_library_hint
+
+        lib_hint = missing_library_hint(name)
+        if lib_hint is not None:
+            raise g.err(node, f"unknown name {name}", lib_hint)
         missing = [n for n in self.missing_libs]
         hint = "declare it"
         if missing:
