@@ -68,9 +68,9 @@ def test_missing_library_is_named_when_a_name_is_unresolved(tmp_path: Path) -> N
     proj = write_project(
         tmp_path,
         Pou("PROGRAM MAIN\n" + DECL, "n := F_FromLib(1);"),
-        libraries=["Tc2_Standard", "Tc2_Utilities"],
+        libraries=["Tc2_Standard", "Tc3_JsonXml"],
     )
-    with pytest.raises(PlcLoadError, match=r"undeclared name F_FromLib.*Tc2_Utilities"):
+    with pytest.raises(PlcLoadError, match=r"undeclared name F_FromLib.*Tc3_JsonXml"):
         load_project(proj)
 
 
