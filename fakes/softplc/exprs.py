@@ -307,8 +307,16 @@ class ExprGen(OperatorMixin):
             ex = self.read_prop(ex, node)
         ex = self.auto_deref(ex)
         t = unalias(ex.type)
+        if isinstance(t, PointerType) and not isinstance(unalias(t.target), ArrayType):
+            # p[i] = (p + i * SIZEOF(p^))^: the i-th element from where p points
+            subs = [self.expr(s) for s in el.subscripts]
+            if len(subs) != 1 or not is_intlike(subs[0].type):
+                raise self.err(node, "a pointer takes one integer index", "write p[i]")
+            unit = self.pointer_unit(t, node)
+            moved = Ex(f"_ptr_add({ex.code}, ({subs[0].code}) * {unit}, {unit})", t)
+            return self.through(moved.code, t.target, ex)
         if isinstance(t, PointerType):
-            raise self.err(node, "indexing a pointer", "dereference it first (p^[i])")
+            raise self.err(node, "indexing a POINTER TO ARRAY", "dereference it first (p^[i])")
         if not isinstance(t, ArrayType):
             raise self.err(node, f"[] on a non-array ({getattr(t, 'name', t)})", "")
         subs = [self.expr(s) for s in el.subscripts]

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import re
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 from fakes.softplc.f32 import round_f32
-from fakes.softplc.model import EnumType, PointerType, PouKind, PouType, ReferenceType
+from fakes.softplc.model import ELEMENTARY, EnumType, PointerType, PouKind, PouType, ReferenceType
 from fakes.softplc.typesys import (
     BOOL,
     LREAL,
@@ -30,8 +30,9 @@ from fakes.softplc.typesys import (
 )
 
 if TYPE_CHECKING:
+    from fakes.softplc.compiler import ProjectCompiler
     from fakes.softplc.errors import PlcLoadError
-    from fakes.softplc.exprs import FnCtx
+    from fakes.softplc.exprs import ExprGen, FnCtx
 
 
 # a name, attribute chain or constant subscript: cheap and side-effect free to evaluate twice
@@ -43,6 +44,7 @@ class OperatorMixin:
 
     if TYPE_CHECKING:
         ctx: FnCtx
+        pc: ProjectCompiler
 
         def expr(self, node: Any) -> Ex: ...
 
@@ -212,6 +214,8 @@ class OperatorMixin:
 
     def arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         ta, tb = unalias(a.type), unalias(b.type)
+        if isinstance(ta, PointerType) or isinstance(tb, PointerType):
+            return self.pointer_arith(op, a, b, node)
         if is_time(ta) or is_time(tb):
             return self.time_arith(op, a, b, node)
         if not (is_num(ta) and is_num(tb)):
@@ -269,6 +273,30 @@ class OperatorMixin:
         if int_bits(t).size >= 4:
             return Ex(wrap_code(code, t), t)
         return Ex(code, t, exact=False)
+
+    def pointer_unit(self, t: PointerType, node: Any) -> int:
+        """The size of what the pointer steps over: the array element it points into."""
+        from fakes.softplc.model import ArrayType
+
+        target = unalias(t.target)
+        while isinstance(target, ArrayType):
+            target = unalias(target.element)
+        return int(self.pc.size_of(target, node, cast("ExprGen", self)))
+
+    def pointer_arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
+        """TwinCAT's address arithmetic: pointer +/- bytes, pointer - pointer (bytes)."""
+        ta, tb = unalias(a.type), unalias(b.type)
+        if isinstance(ta, PointerType) and isinstance(tb, PointerType) and op == "-":
+            unit = self.pointer_unit(ta, node)
+            udint = ELEMENTARY["UDINT"]
+            return Ex(wrap_code(f"_ptr_diff({a.code}, {b.code}, {unit})", udint), udint)
+        if isinstance(ta, PointerType) and is_intlike(tb) and op in ("+", "-"):
+            sign = "" if op == "+" else "-"
+            return Ex(f"_ptr_add({a.code}, {sign}({b.code}), {self.pointer_unit(ta, node)})", ta)
+        if isinstance(tb, PointerType) and is_intlike(ta) and op == "+":
+            return Ex(f"_ptr_add({b.code}, {a.code}, {self.pointer_unit(tb, node)})", tb)
+        raise self.err(node, f"arithmetic {op} on {ta.name} and {tb.name}",
+                       "pointers take + and - of byte offsets, and - of a pointer")  # fmt: skip
 
     def time_arith(self, op: str, a: Ex, b: Ex, node: Any) -> Ex:
         ta, tb = unalias(a.type), unalias(b.type)

@@ -67,6 +67,48 @@ class _ItemRef:
     def __hash__(self) -> int:
         return hash((id(self.seq), self.idx))
 
+    # a POINTER TO ARRAY set from the address of an element: p^[k] is the k-th element from it
+    def __getitem__(self, k: int) -> Any:
+        return self.seq[self._at(k)]
+
+    def __setitem__(self, k: int, v: Any) -> None:
+        self.seq[self._at(k)] = v
+
+    def _at(self, k: int) -> int:
+        i = self.idx + k
+        if not 0 <= i < len(self.seq):
+            raise IndexError(i)
+        return i
+
+
+def _ptr_base(p: Any) -> _ItemRef:
+    if isinstance(p, _ItemRef):
+        return p
+    if isinstance(p, list):  # ADR of a whole array: its first element
+        return _ItemRef(p, 0)
+    if p is None:
+        raise PlcRuntimeError("pointer arithmetic on a null pointer")
+    raise PlcRuntimeError(
+        "pointer arithmetic outside an array (only array elements have neighbours)"
+    )
+
+
+def _ptr_add(p: Any, nbytes: int, unit: int) -> _ItemRef:
+    """``p + nbytes``: the element ``nbytes / unit`` further on in the same array."""
+    base = _ptr_base(p)
+    steps, rest = divmod(nbytes, unit)
+    if rest:
+        raise PlcRuntimeError(f"pointer moved by {nbytes} bytes, not a whole {unit}-byte element")
+    return _ItemRef(base.seq, base.idx + steps)
+
+
+def _ptr_diff(p: Any, q: Any, unit: int) -> int:
+    """``p - q`` in bytes, for two addresses in the same array."""
+    a, b = _ptr_base(p), _ptr_base(q)
+    if a.seq is not b.seq:
+        raise PlcRuntimeError("difference of pointers into different variables")
+    return (a.idx - b.idx) * unit
+
 
 def _idiv(a: int, b: int) -> int:
     """Integer division truncating toward zero (IEC), faulting on a zero divisor."""

@@ -182,3 +182,48 @@ def test_gvl_constants_and_sizeof_size_arrays_in_structs_and_constants(tmp_path:
         dut,
     )
     assert (rt.read("MAIN.n"), rt.read("MAIN.m")) == (264, 27)
+
+
+FB_TABLE = Pou(
+    "FUNCTION_BLOCK FB_Table\nVAR_INPUT\n    fX : LREAL;\nEND_VAR\nVAR_OUTPUT\n    fY : LREAL;\n"
+    "END_VAR\nVAR\n    aTable : ARRAY[0..3, 0..1] OF LREAL := [0.0, 0.0, 1.0, 10.0, 2.0, 20.0,"
+    " 3.0, 30.0];\n    pRow : POINTER TO ARRAY[0..1] OF LREAL;\n    pNext : POINTER TO ARRAY[0..1]"
+    " OF LREAL;\n    nRowSize : UDINT;\n    i : INT;\nEND_VAR",
+    # a row walk as table look-ups in public libraries write it: byte offsets between rows
+    "nRowSize := ADR(aTable[1, 0]) - ADR(aTable[0, 0]);\npRow := ADR(aTable[0, 0]);\n"
+    "FOR i := 0 TO 2 DO\n    pNext := pRow + nRowSize;\n"
+    "    IF fX >= pRow^[0] AND fX <= pNext^[0] THEN\n"
+    "        fY := pRow^[1] + (fX - pRow^[0]) * (pNext^[1] - pRow^[1]) / (pNext^[0] - pRow^[0]);\n"
+    "        RETURN;\n    END_IF\n    pRow := pNext;\nEND_FOR",
+)
+
+
+def test_pointer_arithmetic_walks_the_rows_of_an_array(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fb : FB_Table;\n    f : LREAL;\n    n : UDINT;\nEND_VAR",
+        "fb(fX := 2.5);\nf := fb.fY;\nn := fb.nRowSize;",
+        FB_TABLE,
+    )
+    assert (rt.read("MAIN.n"), rt.read("MAIN.f")) == (16, 25.0)
+
+
+def test_pointer_indexing_is_an_element_offset(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    a : ARRAY[0..3] OF INT := [1, 2, 3, 4];\n    p : POINTER TO INT;\n"
+        "    n : INT;\nEND_VAR",
+        "p := ADR(a[1]);\nn := p[2];\np[1] := 30;",
+    )
+    assert rt.read("MAIN.n") == 4 and rt.read("MAIN.a") == [1, 2, 30, 4]
+
+
+def test_a_pointer_moved_out_of_its_array_faults(tmp_path: Path) -> None:
+    from fakes.softplc import PlcRuntimeError
+
+    with pytest.raises(PlcRuntimeError, match=r"MAIN\.TcPOU:.*index"):
+        run_main(
+            tmp_path,
+            "VAR\n    a : ARRAY[0..1] OF INT;\n    p : POINTER TO INT;\n    n : INT;\nEND_VAR",
+            "p := ADR(a[1]);\nn := p[5];",
+        )
