@@ -72,10 +72,17 @@ def _loc(file: str, meta: Any) -> SourceLocation:
 
 def _syntax_error(result: Any, file: str) -> PlcLoadError:
     exc = result.exception
+    # blark has already mapped the line of an UnexpectedInput into file coordinates; the text
+    # lark wrote still names the line within the code section, so that part is dropped
     line = getattr(exc, "line", None)
-    if isinstance(line, int) and result.line_map:
-        line = result.line_map.get(line, line)
     first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    first = re.sub(r",? at line \d+ col \d+", "", first)
+    col = getattr(exc, "column", None)
+    if isinstance(col, int) and col > 0:
+        first += f" (column {col})"
+    if not isinstance(line, int) or line <= 0:  # end of input: the section's last line
+        line = max(result.line_map.values()) if result.line_map else 0
+        first += " (at the end of the section: an END_IF, END_VAR, ... is missing)"
     return PlcLoadError(
         SourceLocation(file, int(line) if isinstance(line, int) else 0),
         f"syntax error: {first}",
@@ -98,6 +105,7 @@ def _first_item(result: Any, file: str) -> Any:
 
 _FILE_CACHE: dict[tuple[str, int, int], list[SourceUnit]] = {}
 _TEXT_CACHE: dict[tuple[str, str, str | None], list[SourceUnit]] = {}
+_FAILED: dict[tuple[str, int, int], PlcLoadError] = {}  # files that do not parse, by stat
 _CACHE_FORMAT = "softplc-units-1"
 
 
@@ -127,28 +135,50 @@ def _cached(name: str, data: bytes, kind: str, parse: Any) -> list[SourceUnit]:
     if path is not None and path.is_file():
         try:
             units = pickle.loads(path.read_bytes())
-            if isinstance(units, list):
-                return units
         except Exception:  # a corrupt or foreign cache entry: parse again
-            pass
-    units = parse()
+            units = None
+        if isinstance(units, list):
+            return units
+        if isinstance(units, dict) and "error" in units:  # a file that does not parse
+            file, line, construct, hint = units["error"]
+            raise PlcLoadError(SourceLocation(file, line), construct, hint)
+    failure: PlcLoadError | None = None
+    try:
+        units = parse()
+        record: Any = units
+    except PlcLoadError as exc:  # kept too: an unchanged broken file is not parsed again
+        failure = exc
+        loc = exc.location or SourceLocation(name, 0)
+        record = {"error": (loc.file, loc.line, exc.construct, exc.hint)}
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_bytes(pickle.dumps(units, protocol=pickle.HIGHEST_PROTOCOL))
+            tmp.write_bytes(pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL))
             tmp.replace(path)
         except OSError:  # a read-only home: run without the cache
             pass
+    if failure is not None:
+        raise failure
     return units  # type: ignore[no-any-return]
 
 
 def _pool_parse(path: str) -> bytes | None:
-    """Worker: the pickled units of one file, or None (the parent re-parses for the error)."""
+    """Worker: parse one file into the disk cache (units or its syntax error); None when the
+    cache is off or the file cannot be read (the parent then parses it itself)."""
+    p = Path(path)
+    if _disk_cache_dir() is None:  # no disk cache: hand the units back through the pipe
+        try:
+            return pickle.dumps(_parse_object_file(p), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:
+            return None
     try:
-        return pickle.dumps(_parse_object_file(Path(path)), protocol=pickle.HIGHEST_PROTOCOL)
+        _cached(p.name, p.read_bytes(), "object", lambda: _parse_object_file(p))
+    except PlcLoadError:
+        return b"error"
     except Exception:
         return None
+    return b"ok"
 
 
 def _prefetch(paths: list[Path]) -> None:
@@ -171,15 +201,13 @@ def _prefetch(paths: list[Path]) -> None:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         return
-    with ctx.Pool(workers) as pool:
+    with ctx.Pool(workers) as pool:  # the workers leave their results in the disk cache
         results = pool.map(_pool_parse, [str(p) for p in todo], chunksize=1)
     for p, blob in zip(todo, results, strict=True):
-        if blob is None:
+        if blob in (None, b"ok", b"error"):
             continue
-        units = pickle.loads(blob)
-        _cached(p.name, p.read_bytes(), "object", lambda u=units: u)
         st = p.stat()
-        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = units
+        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = pickle.loads(blob)
 
 
 def parse_object_file(path: Path) -> list[SourceUnit]:
@@ -189,7 +217,14 @@ def parse_object_file(path: Path) -> list[SourceUnit]:
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     hit = _FILE_CACHE.get(key)
     if hit is None:
-        hit = _cached(path.name, path.read_bytes(), "object", lambda: _parse_object_file(path))
+        failed = _FAILED.get(key)
+        if failed is not None:
+            raise PlcLoadError(failed.location, failed.construct, failed.hint)
+        try:
+            hit = _cached(path.name, path.read_bytes(), "object", lambda: _parse_object_file(path))
+        except PlcLoadError as exc:
+            _FAILED[key] = exc
+            raise
         _FILE_CACHE[key] = hit
     return hit
 

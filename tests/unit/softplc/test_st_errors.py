@@ -90,3 +90,37 @@ def test_cold_parse_of_several_files_reports_the_syntax_error(
 def test_duplicate_declarations_are_rejected(tmp_path: Path) -> None:
     with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:7: MAIN\.N is declared twice.*TcPOU:6"):
         run_main(tmp_path, "VAR\n    n : INT;\n    N : DINT;\nEND_VAR", "")
+
+
+@pytest.mark.parametrize(
+    ("decl", "body", "line"),
+    [
+        (DECL, "n := 1;\nn := 2;\nn := * 2;", BODY_LINE + 2),
+        (DECL, "n := 1;\nn := 1 $ 2;", BODY_LINE + 1),
+        (DECL, "n := 1;\nIF n > 0 THEN\n    n := 2;", BODY_LINE + 2),  # end of input
+        ("VAR\n    n : INT;\n    f LREAL;\nEND_VAR", "n := 1;", 7),
+        ("VAR\n    n : INT;\n    f : LREAL;\n    b : := 3;\nEND_VAR", "n := 1;", 8),
+    ],
+)
+def test_syntax_errors_name_the_file_line(tmp_path: Path, decl: str, body: str, line: int) -> None:
+    with pytest.raises(PlcLoadError, match=rf"^MAIN\.TcPOU:{line}: syntax error") as info:
+        run_main(tmp_path, decl, body)
+    assert " at line " not in str(info.value)  # no second, section-relative line number
+
+
+def test_a_file_that_does_not_parse_is_not_parsed_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import fakes.softplc.project as project
+
+    monkeypatch.setenv("SOFTPLC_CACHE_DIR", str(tmp_path / "cache"))
+    bad = Pou("FUNCTION_BLOCK FB_Bad\nVAR\n    n : INT;\nEND_VAR", "n := (n + ;")
+    proj = write_project(tmp_path / "p", Pou("PROGRAM MAIN\n" + DECL, ""), bad)
+    with pytest.raises(PlcLoadError, match=r"FB_Bad\.TcPOU:9: syntax error"):
+        load_project(proj)
+    project._FAILED.clear()  # as a new process would start: only the disk cache is left
+    calls: list[Path] = []
+    monkeypatch.setattr(project, "_parse_object_file", lambda p: calls.append(p) or [])
+    with pytest.raises(PlcLoadError, match=r"FB_Bad\.TcPOU:9: syntax error"):
+        load_project(proj)
+    assert not any(p.name == "FB_Bad.TcPOU" for p in calls)
