@@ -98,8 +98,11 @@ fK2 := aFb[2].K;""",
     assert rt.read("MAIN.aNames") == ["ab", "cdef"]
 
 
-def test_pointer_arithmetic_is_rejected(tmp_path: Path) -> None:
-    with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:\d+: arithmetic \+ on POINTER TO INT"):
+def test_moving_a_pointer_off_a_scalar_variable_faults(tmp_path: Path) -> None:
+    # TwinCAT would point into whatever follows n; the soft PLC stops the cycle instead
+    from fakes.softplc import PlcRuntimeError
+
+    with pytest.raises(PlcRuntimeError, match=r"MAIN\.TcPOU:\d+: pointer arithmetic outside"):
         run_main(tmp_path, "VAR\n n : INT;\n p : POINTER TO INT;\nEND_VAR", "p := ADR(n) + 2;")
 
 
