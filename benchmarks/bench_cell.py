@@ -5,14 +5,16 @@
 Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
 (a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold, (c) the same
 with every sample read out of the PLC's ring buffer as a supervisor does. The real-time
-factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task). Prints
-one line per phase and a JSON summary.
+factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task), and
+also simulated time / this process's CPU time: what one core does whatever else the machine runs
+(target for the pass with sample readout: >= 50x). Prints one line per phase and a JSON summary.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,12 +24,15 @@ sys.path.insert(0, str(REPO))
 
 from scripts.cell_driver import CellDriver, load_preset, new_cell  # noqa: E402
 
+CPU_RTF: dict[str, float] = {}  # phase -> simulated s / CPU s
 
-def _timed(drv: CellDriver, seconds: float) -> tuple[float, float]:
+
+def _timed(drv: CellDriver, seconds: float, phase: str) -> tuple[float, float]:
     cycles = round(seconds / drv.cell.cycle_s)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     drv.step(cycles)
-    wall_s = time.perf_counter() - t0
+    wall_s, cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    CPU_RTF[phase] = cycles * drv.cell.cycle_s / cpu_s
     return cycles * drv.cell.cycle_s, wall_s
 
 
@@ -43,19 +48,20 @@ def main() -> int:
     print(f"load + compile of plc/ and plant: {load_s:.2f} s")
 
     results = {}
-    sim_s, wall_s = _timed(drv, args.seconds)
+    sim_s, wall_s = _timed(drv, args.seconds, "idle")
     results["idle"] = sim_s / wall_s
-    print(f"idle (drives off): {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}")
+    print(f"idle (drives off): {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
+          f" (per CPU second {CPU_RTF['idle']:.1f})")  # fmt: skip
 
     drv.commit_params({**load_preset(f"guarded-{args.plant}"), "fTraverseLength": 0.0})
     drv.request("ARM")
     drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
     drv.request("START_PASS")
-    sim_s, wall_s = _timed(drv, args.seconds)
+    sim_s, wall_s = _timed(drv, args.seconds, "pass")
     results["pass"] = sim_s / wall_s
     print(
         f"GUARDED pass: {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
-        f" (ended in {drv.state()})"
+        f" (per CPU second {CPU_RTF['pass']:.1f}; ended in {drv.state()})"
     )
 
     drv2 = CellDriver(new_cell(args.plant, 0.0, 19163.0))
@@ -64,11 +70,12 @@ def main() -> int:
     drv2.wait_for(lambda: bool(drv2.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
     drv2.start_recording()
     drv2.request("START_PASS")
-    sim_s, wall_s = _timed(drv2, args.seconds)
+    sim_s, wall_s = _timed(drv2, args.seconds, "pass_with_samples")
     results["pass_with_samples"] = sim_s / wall_s
     print(
         f"pass + sample readout: {sim_s:.1f} s simulated in {wall_s:.2f} s, "
-        f"RTF {sim_s / wall_s:.2f} ({len(drv2.recording().t_s)} samples)"
+        f"RTF {sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass_with_samples']:.1f}; "
+        f"{len(drv2.recording().t_s)} samples; target >= 50)"
     )
     print(
         json.dumps(
@@ -76,6 +83,8 @@ def main() -> int:
                 "plant": args.plant,
                 "load_s": round(load_s, 3),
                 "real_time_factor": {k: round(v, 3) for k, v in results.items()},
+                "real_time_factor_per_cpu_s": {k: round(v, 3) for k, v in CPU_RTF.items()},
+                "load_average": round(os.getloadavg()[0], 2),
             }
         )
     )

@@ -3,15 +3,23 @@
 The program (tests/fixtures/st/bench_control, a TwinCAT project) has LREAL math, IF/CASE state
 machines, FB calls (filters, PI controller, CiA 402 axes, safety, statistics) and ring-buffer
 writes into an array of structs. Run: ``python benchmarks/bench_softplc.py [--cycles N]
-[--profile] [--project PATH.plcproj]``. Target: >= 50,000 cycles/s.
+[--profile] [--project PATH.plcproj] [--cold]``. Target: >= 50,000 cycles/s.
+
+``--cold`` also times a cold load of the cell's program (plc/) in a fresh process with an empty
+parse cache, as on a new machine or CI job (target: <= 10 s on 2 cores), wall and CPU seconds.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import os
 import pstats
+import resource
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -23,6 +31,22 @@ from fakes.softplc.project import load_project_sources
 
 HERE = Path(__file__).resolve().parent
 DEFAULT = HERE.parent / "tests" / "fixtures" / "st" / "bench_control" / "BenchControl.plcproj"
+CELL_PLC = HERE.parent / "plc" / "CellCtl" / "CellPlc" / "CellPlc.plcproj"
+
+
+def cold_load(project: Path) -> tuple[float, float]:
+    """(wall s, CPU s of the process and its parse workers) of loading ``project`` with an
+    empty parse cache in a new interpreter."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "SOFTPLC_CACHE_DIR": cache}
+        code = f"from fakes.softplc import load_project; load_project({str(project)!r})"
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], env=env, check=True, cwd=HERE.parent)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
 
 
 def count_statements(node: Any) -> int:
@@ -45,7 +69,12 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=50_000)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--profile", action="store_true", help="print a cProfile of one run")
+    ap.add_argument("--cold", action="store_true", help="also time a cold load of plc/")
     args = ap.parse_args()
+    if args.cold:
+        wall, cpu = cold_load(CELL_PLC)
+        print(f"cold load of plc/  {wall:.1f} s wall, {cpu:.1f} s CPU on {os.cpu_count()} cores "
+              f"(load average {os.getloadavg()[0]:.1f}; target: <= 10 s)")  # fmt: skip
 
     t0 = time.perf_counter()
     rt = load_project(args.project)
