@@ -299,14 +299,19 @@ def _bound(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     """LOWER_BOUND(arr, dim) / UPPER_BOUND(arr, dim): the declared bounds, a DINT constant."""
     name = str(node.name).upper()
     _nargs(g, args, 2, node, name)
+    from fakes.softplc.model import OpenArrayType
+
     t = unalias(args[0].type)
-    if not isinstance(t, ArrayType):
+    if not isinstance(t, (ArrayType, OpenArrayType)):
         raise g.err(node, f"{name} of a {getattr(t, 'name', t)}", "pass an array")
+    ndims = t.ndims if isinstance(t, OpenArrayType) else len(t.dims)
     dim = args[1].const
-    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= len(t.dims):
-        raise g.err(node, f"{name} dimension {args[1].code}",
-                    f"a constant 1..{len(t.dims)}")  # fmt: skip
-    v = t.dims[dim - 1][0 if name == "LOWER_BOUND" else 1]
+    if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= ndims:
+        raise g.err(node, f"{name} dimension {args[1].code}", f"a constant 1..{ndims}")
+    side = 0 if name == "LOWER_BOUND" else 1
+    if isinstance(t, OpenArrayType):  # ARRAY[*]: the bounds the caller's array has
+        return Ex(f"{args[0].code}.dims[{dim - 1}][{side}]", ELEMENTARY["DINT"])
+    v = t.dims[dim - 1][side]
     return Ex(repr(v), ELEMENTARY["DINT"], const=v)
 
 

@@ -20,6 +20,7 @@ from fakes.softplc.model import (
     ElementaryKind,
     ElementaryType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouType,
     ReferenceType,
@@ -170,9 +171,14 @@ class TypeTable:
             return self._indirect(node.indirection, self.spec(node.spec, loc), loc)
         if isinstance(node, tf.ArraySpecification):
             dims: list[tuple[int, int]] = []
+            if not any(isinstance(sr, tf.PartialSubrange) for sr in node.subranges):
+                elem0 = self.spec(node.type, loc)
+                if isinstance(elem0, AnyType):
+                    raise PlcLoadError(loc, "ARRAY[*] OF ANY", "give a concrete element type")
+                return OpenArrayType(elem0, len(node.subranges))
             for sr in node.subranges:
                 if not isinstance(sr, tf.PartialSubrange):
-                    raise PlcLoadError(loc, "ARRAY[*] is not supported", "give explicit bounds")
+                    raise PlcLoadError(loc, "ARRAY with both * and bounds", "give all bounds")
                 lo, hi = self.const_int(sr.start, loc), self.const_int(sr.stop, loc)
                 if hi < lo:
                     raise PlcLoadError(loc, f"array bounds {lo}..{hi} are reversed", "")
@@ -380,6 +386,9 @@ def build_vars(
                 attributes=dict(attrs),
                 source=loc,
             )
+            if isinstance(t, OpenArrayType) and section is not VarSection.IN_OUT:
+                raise PlcLoadError(loc, f"{name} : {t.name} outside VAR_IN_OUT",
+                                   "ARRAY[*] is for VAR_IN_OUT parameters")  # fmt: skip
             out.append(DeclItem(var, init))
     return out
 

@@ -14,6 +14,7 @@ from fakes.softplc.literals import literal_value
 from fakes.softplc.model import (
     ArrayType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouKind,
     PouType,
@@ -317,6 +318,14 @@ class ExprGen(OperatorMixin):
             return self.through(moved.code, t.target, ex)
         if isinstance(t, PointerType):
             raise self.err(node, "indexing a POINTER TO ARRAY", "dereference it first (p^[i])")
+        if isinstance(t, OpenArrayType):  # bounds known at run time: the argument carries them
+            subs = [self.expr(s) for s in el.subscripts]
+            if len(subs) != t.ndims or not all(is_intlike(s.type) for s in subs):
+                raise self.err(node, f"{len(subs)} index(es) for {t.name}",
+                               f"give {t.ndims} integer index(es)")  # fmt: skip
+            at = f"{ex.code}.flat({', '.join(s.code for s in subs)})"
+            code = f"{ex.code}.seq[{at}]"
+            return _part_of(ex, code, t.element, f"_ItemRef({ex.code}.seq, {at})")
         if not isinstance(t, ArrayType):
             raise self.err(node, f"[] on a non-array ({getattr(t, 'name', t)})", "")
         subs = [self.expr(s) for s in el.subscripts]

@@ -146,6 +146,19 @@ class ReferenceType:
 
 
 @dataclass
+class OpenArrayType:
+    """ARRAY[*] / ARRAY[*, *] OF T: a VAR_IN_OUT of a FUNCTION or METHOD that takes arrays of
+    any bounds; the value is an ``_OpenArray`` (the caller's list and its bounds)."""
+
+    element: DataType
+    ndims: int
+
+    @property
+    def name(self) -> str:
+        return f"ARRAY [{', '.join('*' * self.ndims)}] OF {type_name(self.element)}"
+
+
+@dataclass
 class PointerType:
     target: DataType
 
@@ -231,6 +244,7 @@ DataType = Union[  # noqa: UP007 - forward references need the Union spelling
     StringType,
     EnumType,
     ArrayType,
+    OpenArrayType,
     ReferenceType,
     PointerType,
     AliasType,

@@ -81,6 +81,24 @@ class _ItemRef:
         return i
 
 
+class _OpenArray:
+    """An ARRAY[*] argument: the caller's (flat, row-major) list and its declared bounds."""
+
+    __slots__ = ("dims", "seq")
+
+    def __init__(self, seq: list[Any], dims: tuple[tuple[int, int], ...]) -> None:
+        self.seq = seq
+        self.dims = dims
+
+    def flat(self, *idx: int) -> int:
+        n = 0
+        for i, (lo, hi) in zip(idx, self.dims, strict=True):
+            if not lo <= i <= hi:
+                raise IndexError(f"index {i} outside {lo}..{hi}")
+            n = n * (hi - lo + 1) + (i - lo)
+        return n
+
+
 def _ptr_base(p: Any) -> _ItemRef:
     if isinstance(p, _ItemRef):
         return p

@@ -333,6 +333,9 @@ def make_library() -> Library:
     lib.function("FB_TestSuite.AssertFalse", context=True)(
         lambda rt, inst, cond, msg: _record(rt, inst, not cond, "EXP: FALSE, ACT: TRUE", msg)
     )
+    from fakes.softplc import tcunit_arrays
+
+    tcunit_arrays.install(lib, _record)
     return lib
 
 

@@ -16,6 +16,7 @@ from fakes.softplc.model import (
     ElementaryKind,
     ElementaryType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouKind,
     PouType,
@@ -110,7 +111,7 @@ def is_interface(t: Any) -> bool:
 
 
 def is_aggregate(t: Any) -> bool:
-    return isinstance(unalias(t), (StructType, ArrayType)) or is_fb(t)
+    return isinstance(unalias(t), (StructType, ArrayType, OpenArrayType)) or is_fb(t)
 
 
 def value_range(t: Any) -> tuple[int, int] | None:
@@ -216,6 +217,12 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
 
     if s is None:
         raise fail("the expression has no value")
+    if isinstance(t, OpenArrayType):
+        if isinstance(s, OpenArrayType) and s.ndims == t.ndims and same_type(s.element, t.element):
+            return ex.code
+        if isinstance(s, ArrayType) and len(s.dims) == t.ndims and same_type(s.element, t.element):
+            return f"_OpenArray({ex.code}, {tuple(s.dims)!r})"
+        raise fail(f"pass an array of {t.ndims} dimension(s) of {_tn(t.element, None)}")
     if t is BOOL:
         if s is BOOL:
             return ex.code

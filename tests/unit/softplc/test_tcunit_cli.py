@@ -126,3 +126,37 @@ def test_debug_shows_the_traceback_as_a_process() -> None:
     assert "Traceback" in done.stderr and done.stderr.rstrip().endswith(
         "nowhere.plcproj: no such file (give the path of a .plcproj)"
     )
+
+
+ARRAYS = Pou(
+    "FUNCTION_BLOCK FB_Arr_Test EXTENDS TcUnit.FB_TestSuite\nVAR\n"
+    "    a : ARRAY[1..3] OF INT := [1, 2, 3];\n    b : ARRAY[0..2] OF INT := [1, 2, 3];\n"
+    "    c : ARRAY[0..2] OF INT := [1, 5, 3];\n    d : ARRAY[1..2] OF INT;\n"
+    "    f : ARRAY[1..2, 1..2] OF LREAL := [1.0, 2.0, 3.0, 4.0];\n"
+    "    g : ARRAY[0..1, 0..1] OF LREAL := [1.0, 2.0, 3.0, 4.05];\n"
+    "    nLocked : INT;\nEND_VAR",
+    "TEST('Equal');\nAssertArrayEquals_INT(Expecteds := a, Actuals := b, Message := 'same');\n"
+    "AssertArray2dEquals_LREAL(Expecteds := f, Actuals := g, Delta := 0.1, Message := 'near');\n"
+    "TEST_FINISHED();\n"
+    "TEST('Element');\nAssertArrayEquals_INT(Expecteds := a, Actuals := c, Message := 'elem');\n"
+    "TEST_FINISHED();\n"
+    "TEST('Size');\nAssertArrayEquals_INT(Expecteds := a, Actuals := d, Message := 'size');\n"
+    "TEST_FINISHED();\n"
+    "TEST('WriteProtected');\nWRITE_PROTECTED_INT(ADR(nLocked), 7);\n"
+    "AssertEquals_INT(Expected := 7, Actual := nLocked, Message := 'written');\n"
+    "AssertEquals_UINT(Expected := 100, Actual := GVL_Param_TcUnit.MaxNumberOfTestsForEachTestSuite,"
+    " Message := 'param');\nTEST_FINISHED();",
+)
+
+
+def test_array_assertions_write_protected_and_parameters(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    prg = Pou("PROGRAM PRG_TEST\nVAR\n    fbArr : FB_Arr_Test;\nEND_VAR", "TcUnit.RUN();")
+    proj = write_project(tmp_path, ARRAYS, prg, tasks=[("PlcTask", 1000, ["PRG_TEST"])],
+                         libraries=["TcUnit"])  # fmt: skip
+    assert main([str(proj), "--tcunit"]) == 1
+    out = capsys.readouterr().out
+    assert "tests: 4, passed: 2, failed: 2, skipped: 0" in out
+    assert "EXP: ARRAY[2] = 2, ACT: ARRAY[1] = 5, MSG: elem" in out
+    assert "EXP: SIZE = 3, ACT: SIZE = 2, MSG: size, size of arrays not matching." in out
