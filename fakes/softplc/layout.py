@@ -241,14 +241,15 @@ class Layouts:
                     max_align = max(max_align, align)
             elif t.kind is not PouKind.PROGRAM:
                 raise LayoutError(f"{t.kind.value} {t.name} has no instance to lay out")
+            # an FB's AT %I* / %Q* variables live in each instance (TwinCAT links the instance's
+            # variable to the I/O); here they are laid out like the FB's other members
             members = [v for v in t.vars if v.section in INSTANCE_SECTIONS]
             for v in members:
-                if v.location is not None and t.kind is PouKind.FUNCTION_BLOCK:
+                fixed = v.location is not None and "*" not in v.location
+                if fixed and t.kind is PouKind.FUNCTION_BLOCK:
                     where = f" ({v.source})" if v.source else ""
-                    raise LayoutError(
-                        f"{t.name}.{v.name}{where}: AT {v.location} inside a FUNCTION_BLOCK is "
-                        "not supported by the image; declare the I/O variable in a GVL"
-                    )
+                    raise LayoutError(f"{t.name}.{v.name}{where}: AT {v.location} in a "
+                                      "FUNCTION_BLOCK: only %I* / %Q* there")  # fmt: skip
         else:
             members = list(t.members)
         union_size = 0

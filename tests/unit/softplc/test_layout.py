@@ -278,7 +278,11 @@ def test_fixed_addresses_are_byte_offsets() -> None:
     ]
 
 
-def test_at_inside_a_function_block_is_refused_with_a_hint() -> None:
-    f = fb("FB_Io", v("bIn", E["BOOL"], location="%I*"))
-    with pytest.raises(LayoutError, match="declare the I/O variable in a GVL"):
-        Layouts(model([f])).size_align(f)
+def test_at_star_inside_a_function_block_is_a_member_and_a_fixed_address_is_refused() -> None:
+    f = fb("FB_Io", v("bIn", E["BOOL"], location="%I*"), v("nOut", E["INT"], location="%Q*"))
+    plain = fb("FB_Plain", v("bIn", E["BOOL"]), v("nOut", E["INT"]))
+    lay = Layouts(model([f, plain]))
+    assert lay.size_align(f) == lay.size_align(plain)  # laid out like any member
+    fixed = fb("FB_Fixed", v("bIn", E["BOOL"], location="%IX0.0"))
+    with pytest.raises(LayoutError, match=r"AT %IX0.0 in a FUNCTION_BLOCK: only %I\* / %Q\*"):
+        Layouts(model([fixed])).size_align(fixed)

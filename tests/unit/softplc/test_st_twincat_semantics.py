@@ -227,3 +227,16 @@ def test_a_pointer_moved_out_of_its_array_faults(tmp_path: Path) -> None:
             "VAR\n    a : ARRAY[0..1] OF INT;\n    p : POINTER TO INT;\n    n : INT;\nEND_VAR",
             "p := ADR(a[1]);\nn := p[5];",
         )
+
+
+def test_at_i_star_and_q_star_inside_a_function_block(tmp_path: Path) -> None:
+    fb = Pou(
+        "FUNCTION_BLOCK FB_Io\nVAR\n    bIn AT %I* : BOOL;\n    nOut AT %Q* : INT;\nEND_VAR",
+        "nOut := SEL(bIn, 1, 2);",
+    )
+    rt = run_main(tmp_path, "VAR\n    fbA : FB_Io;\n    fbB : FB_Io;\nEND_VAR",
+                  "fbA();\nfbB();", fb)  # fmt: skip
+    rt.write("MAIN.fbB.bIn", True)  # as the I/O update would, for this instance only
+    rt.run(1)
+    assert (rt.read("MAIN.fbA.nOut"), rt.read("MAIN.fbB.nOut")) == (1, 2)
+    assert {"MAIN.fbA", "MAIN.fbB"} <= {s.name for s in rt.symbols()}  # laid out in the image
