@@ -144,8 +144,8 @@ ARRAYS = Pou(
     "TEST_FINISHED();\n"
     "TEST('WriteProtected');\nWRITE_PROTECTED_INT(ADR(nLocked), 7);\n"
     "AssertEquals_INT(Expected := 7, Actual := nLocked, Message := 'written');\n"
-    "AssertEquals_UINT(Expected := 100, Actual := GVL_Param_TcUnit.MaxNumberOfTestsForEachTestSuite,"
-    " Message := 'param');\nTEST_FINISHED();",
+    "AssertEquals_UINT(Expected := 100, Message := 'param',\n"
+    "    Actual := GVL_Param_TcUnit.MaxNumberOfTestsForEachTestSuite);\nTEST_FINISHED();",
 )
 
 
