@@ -106,7 +106,33 @@ def _first_item(result: Any, file: str) -> Any:
 _FILE_CACHE: dict[tuple[str, int, int], list[SourceUnit]] = {}
 _TEXT_CACHE: dict[tuple[str, str, str | None], list[SourceUnit]] = {}
 _FAILED: dict[tuple[str, int, int], PlcLoadError] = {}  # files that do not parse, by stat
-_CACHE_FORMAT = "softplc-units-1"
+_CACHE_FORMAT = "softplc-units-2"  # bumped when the preprocessing changes
+
+
+_LTIME = re.compile(r"\b(LTIME|LT)#(-?)([0-9_.]+(?:d|h|ms|m|s|us|ns)[0-9_.dhmsun]*)", re.I)
+_LTIME_PART = re.compile(r"([0-9_.]+)(ms|us|ns|d|h|m|s)", re.I)
+_NS_PER = {"d": 86_400 * 10**9, "h": 3_600 * 10**9, "m": 60 * 10**9, "s": 10**9,
+           "ms": 10**6, "us": 10**3, "ns": 1}  # fmt: skip
+
+
+def _ltime_in_ns(text: str) -> str:
+    """blark's grammar rejects LTIME literals that mix us/ns with larger units
+    (LTIME#1h7ns); they are rewritten as the same duration in ns before parsing."""
+
+    def one(m: re.Match[str]) -> str:
+        body = m.group(3)
+        if not re.search(r"(us|ns)", body, re.I) or _LTIME_PART.fullmatch(body):
+            return m.group(0)
+        parts = _LTIME_PART.findall(body)
+        if "".join(n + u for n, u in parts).lower() != body.lower():
+            return m.group(0)  # not a duration: left for the parser to report
+        total = sum(round(float(n.replace("_", "")) * _NS_PER[u.lower()]) for n, u in parts)
+        return f"{m.group(1)}#{m.group(2)}{total}ns"
+
+    return _LTIME.sub(one, text)
+
+
+_PREPROCESSORS = (_ltime_in_ns,)
 
 
 def _disk_cache_dir() -> Path | None:
@@ -234,7 +260,7 @@ def _parse_object_file(path: Path) -> list[SourceUnit]:
     units: dict[str, SourceUnit] = {}
     props: dict[tuple[str, str], PropertyUnit] = {}
     try:
-        results = list(bparse.parse(path))
+        results = list(bparse.parse(path, preprocessors=_PREPROCESSORS))
     except Exception as exc:  # blark raises for XML it cannot read
         raise PlcLoadError(
             SourceLocation(file, 0), f"cannot read TwinCAT object: {exc}", "check the XML"
@@ -314,7 +340,7 @@ def parse_st_text(text: str, file: str, library: str | None = None) -> list[Sour
 
 
 def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit]:
-    res = bparse.parse_source_code(text, fn=file)
+    res = bparse.parse_source_code(text, fn=file, preprocessors=_PREPROCESSORS)
     if res.exception is not None:
         raise _syntax_error(res, file)
     code = res.transform()

@@ -240,3 +240,14 @@ def test_at_i_star_and_q_star_inside_a_function_block(tmp_path: Path) -> None:
     rt.run(1)
     assert (rt.read("MAIN.fbA.nOut"), rt.read("MAIN.fbB.nOut")) == (1, 2)
     assert {"MAIN.fbA", "MAIN.fbB"} <= {s.name for s in rt.symbols()}  # laid out in the image
+
+
+def test_ltime_literals_with_days_and_sub_millisecond_parts(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    t : LTIME := LTIME#1d2h3m4s5ms6us7ns;\n    u : LTIME := LTIME#1h7ns;\n"
+        "    n : LINT;\n    s : STRING;\nEND_VAR",
+        "n := LTIME_TO_LINT(u);\ns := LTIME_TO_STRING(t);",
+    )
+    assert rt.read("MAIN.n") == 3_600_000_000_007
+    assert rt.read("MAIN.s") == "LTIME#1d2h3m4s5ms6us7ns"
