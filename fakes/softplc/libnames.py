@@ -22,11 +22,10 @@ _DECLARED = re.compile(
 # Names of libraries the soft PLC has no subset of (or whose subset leaves these out)
 _ELSEWHERE: dict[str, tuple[str, ...]] = {
     "Tc2_MC2": (
-        "AXIS_REF", "MC_Power", "MC_Reset", "MC_Stop", "MC_Halt", "MC_Home", "MC_MoveAbsolute",
+        "MC_Stop", "MC_Halt", "MC_Home", "MC_MoveAbsolute",
         "MC_MoveRelative", "MC_MoveAdditive", "MC_MoveVelocity", "MC_MoveModulo", "MC_Jog",
         "MC_ReadStatus", "MC_ReadActualPosition", "MC_ReadActualVelocity", "MC_ReadAxisError",
-        "MC_SetPosition", "MC_GearIn", "MC_GearOut", "MC_Direction", "MC_BufferMode",
-        "ST_AxisStatus", "NCTOPLC_AXIS_REF", "PLCTONC_AXIS_REF", "E_HomingMode",
+        "MC_SetPosition", "MC_GearIn", "MC_GearOut", "E_HomingMode",
     ),
     "Tc2_System": (
         "FB_FileOpen", "FB_FileClose", "FB_FileRead", "FB_FileWrite", "FB_FileGets",
@@ -74,5 +73,7 @@ def missing_library_hint(name: str) -> str | None:
         return f'missing library {lib}? add <PlaceholderReference Include="{lib}"> to the .plcproj'
     lib = _elsewhere().get(key)
     if lib is not None:
-        return f"missing library {lib}? the soft PLC has no {lib} with {name}"
+        if resolve_library(lib) is not None:
+            return f"{name} is part of {lib}; the soft PLC's subset of {lib} does not provide it"
+        return f"missing library {lib}? the soft PLC has no {lib}"
     return None

@@ -78,3 +78,30 @@ def test_a_name_from_an_unreferenced_library_names_the_library(tmp_path: Path) -
 def test_a_name_from_a_library_the_soft_plc_lacks_names_it(tmp_path: Path) -> None:
     with pytest.raises(PlcLoadError, match=r"TcPOU:\d+: unknown type MC_MoveAbsolute.*Tc2_MC2"):
         _run(tmp_path, "VAR\n    fbMove : MC_MoveAbsolute;\nEND_VAR", "fbMove();")
+
+
+def test_mc_power_and_mc_reset_on_an_axis_ref(tmp_path: Path) -> None:
+    rt = _run(
+        tmp_path,
+        "VAR\n    stAxis : AXIS_REF;\n    fbPower : MC_Power;\n    fbReset : MC_Reset;\n"
+        "    bReset : BOOL;\n    bStatus : BOOL;\n    nCtrl : DWORD;\nEND_VAR",
+        "fbPower(Enable := TRUE, Enable_Positive := TRUE, Override := 50.0, Axis := stAxis);\n"
+        "fbReset(Execute := bReset, Axis := stAxis);\n"
+        "bStatus := fbPower.Status;\nnCtrl := stAxis.PlcToNc.ControlDWord;",
+        libs=[*LIBS, "Tc2_MC2"],
+    )
+    assert rt.read("MAIN.nCtrl") == 0b011 and rt.read("MAIN.stAxis.PlcToNc.Override") == 500_000
+    assert rt.read("MAIN.bStatus") is False  # the drive has not reported itself enabled
+    rt.write("MAIN.stAxis.NcToPlc.StateDWord", 1)
+    rt.write("MAIN.stAxis.NcToPlc.ErrorCode", 0x4550)
+    rt.run(1)
+    assert rt.read("MAIN.fbPower.Error") is True and rt.read("MAIN.fbPower.ErrorID") == 0x4550
+    rt.write("MAIN.bReset", True)
+    rt.run(2)
+    assert rt.read("MAIN.fbReset.Done") is True and rt.read("MAIN.bStatus") is True
+
+
+def test_an_mc_function_block_the_subset_lacks_is_named(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"MC_MoveAbsolute is part of Tc2_MC2; the soft PLC"):
+        _run(tmp_path, "VAR\n    fbMove : MC_MoveAbsolute;\nEND_VAR", "fbMove();",
+             libs=[*LIBS, "Tc2_MC2"])  # fmt: skip
