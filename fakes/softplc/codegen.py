@@ -7,7 +7,7 @@ from typing import Any
 
 import blark.transform as tf
 
-from fakes.softplc.declarations import DeclItem
+from fakes.softplc.declarations import DeclItem, FbInitArgs
 from fakes.softplc.errors import PlcLoadError
 from fakes.softplc.exprs import ExprGen, FnCtx, LocalVar, py_attr
 from fakes.softplc.model import (
@@ -95,10 +95,43 @@ def _flatten(
     return out
 
 
+def fb_init_args(pc: Any, g: ExprGen, info: Any, args: FbInitArgs, loc: Any) -> list[str]:
+    """The extra FB_init arguments of a declaration, in parameter order, as code."""
+    fb_init = info.find_method("FB_init")
+    extra = list(fb_init.inputs[2:]) if fb_init is not None else []
+    if not extra:
+        raise PlcLoadError(loc, f"initialisation arguments for {info.name}, whose FB_init takes "
+                           "none beyond bInitRetains and bInCopyCode",
+                           "declare the parameters in FB_init's VAR_INPUT")  # fmt: skip
+    given: dict[str, Any] = {}
+    for i, p in enumerate(args.params):
+        name = str(p.name.name) if getattr(p, "name", None) is not None else None
+        if name is None:
+            if i >= len(extra):
+                raise PlcLoadError(loc, f"{len(args.params)} arguments for {info.name}'s FB_init",
+                                   f"it takes {len(extra)}")  # fmt: skip
+            name = extra[i].var.name
+        given[name.lower()] = p.value
+    codes = []
+    for d in extra:
+        node = given.pop(d.var.name.lower(), None)
+        codes.append(init_code(pc, g, d.var.type, node, loc) if node is not None
+                     else default_code(pc, d.var.type))  # fmt: skip
+    if given:
+        raise PlcLoadError(loc, f"{info.name}'s FB_init has no parameter {next(iter(given))}", "")
+    return codes
+
+
 def init_code(pc: Any, g: ExprGen, t: Any, node: Any, loc: SourceLocation | None) -> str:
     tt = unalias(t)
     if node is None:
         return default_code(pc, t)
+    if isinstance(node, FbInitArgs):
+        if not is_fb(tt):
+            raise PlcLoadError(loc, f"initialisation arguments for {getattr(tt, 'name', tt)}",
+                               "only function blocks take them (for FB_init)")  # fmt: skip
+        info = pc.pous[tt.name.lower()]
+        return f"C_{tt.name}({', '.join(fb_init_args(pc, g, info, node, loc))})"
     if isinstance(tt, ArrayType):
         if not isinstance(node, tf.ArrayInitialization):
             raise PlcLoadError(loc, f"initial value {node} for an array", "use [a, b, n(c)]")
@@ -334,7 +367,10 @@ class ModuleGen:
         base = info.base.pyname if info.base is not None else "_FbBase"
         em.emit(0, f"class {info.pyname}({base}):", info.loc)
         em.emit(1, f"__slots__ = {tuple(self._slots(info.items))!r}")
-        em.emit(1, "def __init__(self):")
+        fb_init = info.methods.get("fb_init")
+        n_extra = len(fb_init.inputs) - 2 if fb_init is not None else 0
+        params = [f"_a{i}" for i in range(n_extra)]
+        em.emit(1, f"def __init__(self{''.join(f', {p}=None' for p in params)}):")
         if info.base is not None:
             em.emit(2, f"{info.base.pyname}.__init__(self)")
         g = self._init_ctx(info.file, info)
@@ -347,14 +383,18 @@ class ModuleGen:
             else:
                 code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
             em.emit(2, f"self.{d.var.name} = {code}", d.var.source)
-        fb_init = info.methods.get("fb_init")
         if fb_init is not None:
-            # TwinCAT calls every level's FB_init implicitly once the instance is initialised
-            if len(fb_init.inputs) != 2 or fb_init.in_outs:
-                raise PlcLoadError(fb_init.loc, f"FB_init of {info.name} with parameters beyond "
-                                   "bInitRetains and bInCopyCode",
-                                   "initialise through VAR initial values instead")  # fmt: skip
-            em.emit(2, f"{info.pyname}.{fb_init.pyname}(self, False, False)", fb_init.loc)
+            # TwinCAT calls every level's FB_init implicitly once the instance is initialised,
+            # with the declaration's arguments (fb : FB_X(a, b)) after the two flags
+            if len(fb_init.inputs) < 2 or fb_init.in_outs:
+                raise PlcLoadError(fb_init.loc, f"FB_init of {info.name} without bInitRetains "
+                                   "and bInCopyCode, or with VAR_IN_OUT",
+                                   "declare FB_init as TwinCAT documents it")  # fmt: skip
+            for p, d in zip(params, fb_init.inputs[2:], strict=True):
+                em.emit(2, f"if {p} is None:")
+                em.emit(3, f"{p} = {default_code(self.pc, d.var.type)}")
+            args = "".join(f", {p}" for p in params)
+            em.emit(2, f"{info.pyname}.{fb_init.pyname}(self, False, False{args})", fb_init.loc)
         em.emit(2, "return None")
         em.emit(1, "def _set(self, o):")
         if info.base is not None:

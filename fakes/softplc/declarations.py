@@ -54,6 +54,14 @@ class DeclItem:
     init_node: Any  # blark initial-value node (expression, array/struct initialiser) or None
 
 
+@dataclass
+class FbInitArgs:
+    """``fb : FB_X(a, b := 2)``: the arguments of FB_X's FB_init beyond bInitRetains and
+    bInCopyCode, as blark nodes (InputParameterAssignment)."""
+
+    params: list[Any]
+
+
 def loc_of(file: str, node: Any) -> SourceLocation:
     meta = getattr(node, "meta", None)
     return SourceLocation(file, int(getattr(meta, "line", 0) or 0))
@@ -350,8 +358,11 @@ def item_parts(item: Any) -> tuple[list[tuple[str, str | None]], Any, Any]:
         init = item.init
     if isinstance(init, tf.InitializedStructure):
         return names, init, init.init
-    if isinstance(init, tf.FunctionCall):
-        return names, init, None
+    if isinstance(init, tf.FunctionCall):  # fb : FB_X(3): arguments for FB_X's FB_init
+        return names, init, FbInitArgs(list(init.parameters or []))
+    params = getattr(getattr(init, "spec", None), "init_parameters", None)
+    if params:
+        return names, init, FbInitArgs(list(params))
     value = getattr(init, "value", None)
     return names, init, value
 

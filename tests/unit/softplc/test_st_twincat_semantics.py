@@ -251,3 +251,34 @@ def test_ltime_literals_with_days_and_sub_millisecond_parts(tmp_path: Path) -> N
     )
     assert rt.read("MAIN.n") == 3_600_000_000_007
     assert rt.read("MAIN.s") == "LTIME#1d2h3m4s5ms6us7ns"
+
+
+FB_SCALED = Pou(
+    "FUNCTION_BLOCK FB_Scaled\nVAR\n    fGain : LREAL;\n    nId : INT;\nEND_VAR",
+    "",
+    methods=[
+        (
+            "METHOD FB_init : BOOL\nVAR_INPUT\n    bInitRetains : BOOL;\n    bInCopyCode : BOOL;\n"
+            "    fGain : LREAL;\n    nId : INT;\nEND_VAR",
+            "THIS^.fGain := fGain;\nTHIS^.nId := nId;",
+        )
+    ],
+)
+
+
+def test_function_blocks_declared_with_fb_init_arguments(tmp_path: Path) -> None:
+    rt = run_main(
+        tmp_path,
+        "VAR\n    fbA : FB_Scaled(2.5, 7);\n    fbB : FB_Scaled(nId := 3, fGain := 0.5);\n"
+        "    fbC : FB_Scaled;\nEND_VAR",
+        ";",
+        FB_SCALED,
+    )
+    got = [(rt.read(f"MAIN.{n}.fGain"), rt.read(f"MAIN.{n}.nId")) for n in ("fbA", "fbB", "fbC")]
+    assert got == [(2.5, 7), (0.5, 3), (0.0, 0)]
+
+
+def test_initialisation_arguments_need_an_fb_init_that_takes_them(tmp_path: Path) -> None:
+    fb = Pou("FUNCTION_BLOCK FB_Plain\nVAR\n    n : INT;\nEND_VAR", "")
+    with pytest.raises(PlcLoadError, match=r"TcPOU:\d+: initialisation arguments for FB_Plain"):
+        run_main(tmp_path, "VAR\n    fb : FB_Plain(3);\nEND_VAR", ";", fb)
