@@ -6,7 +6,9 @@
 ``codegen`` + ``exprs``/``operators``/``stmts``/``calls``/``builtins`` (type-checked Python source
 for the whole project, one module), ``runtime`` (exec, tasks, values by path via ``access``,
 the memory image from ``image``). ``library`` adds PLC libraries (ST declarations plus Python
-implementations); ``lib/*.st`` holds Tc2_Standard and Tc2_System.
+implementations); ``lib/*.st`` holds the subsets of Tc2_Standard, Tc2_System, Tc2_Utilities,
+Tc2_MC2, Tc2_EtherCAT, Tc3_Module and TcUnit (``stdlibs``, ``tcunit``, ``tcunit_arrays``);
+``tcunit_run`` is the ``--tcunit`` runner of ``python -m fakes.softplc``.
 """
 
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError

@@ -76,23 +76,31 @@ class ProjectCompiler(ResolveMixin):
         self.qualified_assigned: set[str] = set()
         self.missing_libs: list[str] = []  # referenced libraries the soft PLC does not have
         self.extra_names: dict[str, Any] = {}  # Python implementations the module refers to
+        self.current_unit: SourceUnit | None = None  # being read, for internal-error reports
+
+    def _each(self, units: list[SourceUnit]) -> Any:
+        """The units in order, remembering the current one for internal-error reports."""
+        for u in units:
+            self.current_unit = u
+            yield u
 
     # ==== phase 1 + 2: declarations =============================================================
     def build_model(self) -> ProgramModel:
-        for u in self.units:
+        for u in self._each(self.units):
             self._register(u)
-        for u in self.units:  # constants first: array bounds in any list or STRUCT may use them
+        for u in self._each(self.units):  # constants first: array bounds anywhere may use them
             if u.decl == "GVL":
                 self._build_gvl(u, constants_only=True)
-        for u in self.units:
+        for u in self._each(self.units):
             if isinstance(u.decl, tf.DataTypeDeclaration):
                 self._fill_type(u)
-        for u in self.units:
+        for u in self._each(self.units):
             if u.decl == "GVL":
                 self._build_gvl(u)
-        for u in self.units:
+        for u in self._each(self.units):
             if type(u.decl) in _KIND:
                 self._build_pou(u)
+        self.current_unit = None
         for info in self.pous.values():
             self._link_base(info)
         from fakes.softplc.scan import qualified_assignments, referenced_names

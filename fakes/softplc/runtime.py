@@ -199,9 +199,11 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     except PlcLoadError:
         raise
     except Exception as exc:  # a compiler defect: still say where, never a bare traceback
+        unit = pc.current_unit
         raise PlcLoadError(
-            None,
-            f"internal compiler error while reading declarations: {type(exc).__name__}: {exc}",
+            SourceLocation(unit.file, 0) if unit is not None else None,
+            f"internal compiler error while reading the declarations of "
+            f"{unit.name if unit is not None else 'the project'}: {type(exc).__name__}: {exc}",
             "report it with the ST source",
         ) from exc
     for t in tasks:
