@@ -442,7 +442,9 @@ def _isvalid(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     raise g.err(node, "__ISVALIDREF of something that is not a REFERENCE or VAR_IN_OUT", "")
 
 
-_TYPE_NAMES = "|".join(sorted([*ELEMENTARY, *ELEMENTARY_ALIASES, "STRING"], key=len, reverse=True))
+_TYPE_NAMES = "|".join(
+    sorted([*ELEMENTARY, *ELEMENTARY_ALIASES, "STRING", "WSTRING"], key=len, reverse=True)
+)
 _CONV_RE = re.compile(rf"^(?:({_TYPE_NAMES})_)?TO_({_TYPE_NAMES})$")
 
 
@@ -452,8 +454,8 @@ def conversion(name: str) -> Callable[[ExprGen, Ex, Any], Ex] | None:
         return None
     src_name, dst_name = m.group(1), m.group(2)
     dst: Any = (
-        StringType(255)
-        if dst_name == "STRING"
+        StringType(255, wide=dst_name == "WSTRING")
+        if dst_name in ("STRING", "WSTRING")
         else ELEMENTARY[ELEMENTARY_ALIASES.get(dst_name, dst_name)]
     )
 
@@ -468,8 +470,8 @@ def conversion(name: str) -> Callable[[ExprGen, Ex, Any], Ex] | None:
 def _check_src(g: ExprGen, a: Ex, src: str, node: Any, name: str) -> None:
     src = ELEMENTARY_ALIASES.get(src, src)
     st = unalias(a.type)
-    if src == "STRING":
-        ok = is_string(st)
+    if src in ("STRING", "WSTRING"):
+        ok = is_string(st) and st.wide == (src == "WSTRING")
     elif src == "BOOL":
         ok = is_bool(st)
     else:

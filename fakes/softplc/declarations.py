@@ -118,11 +118,11 @@ class TypeTable:
         up = ELEMENTARY_ALIASES.get(up, up)
         if up in ELEMENTARY:
             return ELEMENTARY[up]
-        if up == "STRING":
-            return StringType(80)
+        if up in ("STRING", "WSTRING"):
+            return StringType(80, wide=up == "WSTRING")
         if up in _ANY_NAMES:
             return ANY
-        if up in ("WSTRING", "WCHAR", "CHAR", "LDATE", "LDT", "LTOD", "__UXINT", "__XINT"):
+        if up in ("WCHAR", "CHAR", "LDATE", "LDT", "LTOD", "__UXINT", "__XINT"):
             raise PlcLoadError(loc, f"type {raw} is not supported by the soft PLC", "use STRING")
         t = self.types.get(raw.lower())
         if t is None:
@@ -158,13 +158,14 @@ class TypeTable:
         if isinstance(node, tf.SimpleSpecification):
             return self.spec(node.type, loc)
         if isinstance(node, tf.StringTypeSpecification):
-            if str(node.type_name).upper() != "STRING":
+            kind = str(node.type_name).upper()
+            if kind not in ("STRING", "WSTRING"):
                 raise PlcLoadError(loc, f"{node.type_name} is not supported", "use STRING")
             if node.length is None:
-                return StringType(80)
+                return StringType(80, wide=kind == "WSTRING")
             ln = node.length.length
             inner = getattr(ln, "expr", None) or getattr(ln, "expression", None) or ln
-            return StringType(self.const_int(inner, loc))
+            return StringType(self.const_int(inner, loc), wide=kind == "WSTRING")
         if isinstance(node, tf.IndirectSimpleSpecification):
             target = self.spec(node.type, loc)
             return self._indirect(node.indirection, target, loc)

@@ -165,6 +165,18 @@ def scalar_plan(t: DataType) -> ScalarPlan | None:
         else:
             fmt = _UNSIGNED[t.size]
         return ScalarPlan(fmt, None, _decode_int(struct.Struct("<" + fmt)), t.name)
+    if isinstance(t, StringType) and t.wide:
+        w = t.length
+
+        def wenc(v: str) -> bytes:
+            return v.encode("utf-16-le", "replace")[: 2 * w]
+
+        def wdec(b: bytes) -> str:
+            units = [b[i : i + 2] for i in range(0, len(b) - 1, 2)]
+            end = next((i for i, u in enumerate(units) if u == b"\0\0"), len(units))
+            return b"".join(units[:end]).decode("utf-16-le", "replace")
+
+        return ScalarPlan(f"{2 * (w + 1)}s", wenc, wdec, t.name)
     if isinstance(t, StringType):
         n = t.length
 

@@ -71,7 +71,7 @@ def ads_type_of(dt: DataType) -> int:
     if isinstance(dt, ElementaryType):
         return _ADS_TYPE[dt.name]
     if isinstance(dt, StringType):
-        return t.ADST_STRING
+        return t.ADST_WSTRING if dt.wide else t.ADST_STRING
     if isinstance(dt, ArrayType):
         return ads_type_of(dt.element)
     if _is_pointer_like(dt):

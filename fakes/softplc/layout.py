@@ -155,7 +155,7 @@ class Layouts:
         if isinstance(t, ElementaryType):
             return t.size, min(t.size, NATURAL_PACK)
         if isinstance(t, StringType):
-            return t.length + 1, 1
+            return (2 * (t.length + 1), 2) if t.wide else (t.length + 1, 1)
         if isinstance(t, EnumType):
             return t.base.size, min(t.base.size, NATURAL_PACK)
         if isinstance(t, (PointerType, ReferenceType)):

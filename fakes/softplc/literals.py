@@ -124,6 +124,7 @@ def literal_value(node: Any) -> tuple[Any, DataType | None, bool]:
         )
         return secs, ELEMENTARY["DT"], True
     if isinstance(node, tf.String):
-        s = unescape_string(str(node.value))
-        return s, StringType(max(len(s), 1)), False
+        raw = str(node.value)
+        s = unescape_string(raw)
+        return s, StringType(max(len(s), 1), wide=raw.startswith('"')), False
     raise TypeError(f"unsupported literal {type(node).__name__}")

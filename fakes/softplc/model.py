@@ -101,11 +101,12 @@ ELEMENTARY_ALIASES = {
 
 @dataclass(frozen=True)
 class StringType:
-    length: int = 80  # characters; the image holds length + 1 bytes (NUL terminated)
+    length: int = 80  # characters; the image holds length + 1 of them (NUL terminated)
+    wide: bool = False  # WSTRING: UTF-16 characters of 2 bytes
 
     @property
     def name(self) -> str:
-        return f"STRING({self.length})"
+        return f"{'WSTRING' if self.wide else 'STRING'}({self.length})"
 
 
 @dataclass

@@ -28,6 +28,7 @@ ADST_UINT64 = 21
 ADST_REAL32 = 4
 ADST_REAL64 = 5
 ADST_STRING = 30
+ADST_WSTRING = 31
 ADST_BIT = 33
 ADST_BIGTYPE = 65  # structs, arrays, FBs, enums of user types
 

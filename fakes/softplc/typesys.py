@@ -175,7 +175,7 @@ def same_type(a: Any, b: Any) -> bool:
     if isinstance(a, ArrayType) and isinstance(b, ArrayType):
         return a.dims == b.dims and same_type(a.element, b.element)
     if isinstance(a, StringType) and isinstance(b, StringType):
-        return True
+        return a.wide == b.wide
     if isinstance(a, (ReferenceType, PointerType)) and type(a) is type(b):
         return same_type(a.target, b.target)
     return False
@@ -268,6 +268,9 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
             raise fail(f"write a typed literal such as {'T#' if t is TIME else t.name + '#'}...")
         raise fail(f"use {_tn(ex.type, ex)}_TO_{t.name}")
     if isinstance(t, StringType):
+        if isinstance(s, StringType) and s.wide != t.wide and ex.const is NOCONST:
+            src, dst = ("WSTRING", "STRING") if s.wide else ("STRING", "WSTRING")
+            raise fail(f"use {src}_TO_{dst}")
         if isinstance(s, StringType):
             if ex.const is not NOCONST:
                 return repr(ex.const[: t.length])

@@ -282,3 +282,24 @@ def test_initialisation_arguments_need_an_fb_init_that_takes_them(tmp_path: Path
     fb = Pou("FUNCTION_BLOCK FB_Plain\nVAR\n    n : INT;\nEND_VAR", "")
     with pytest.raises(PlcLoadError, match=r"TcPOU:\d+: initialisation arguments for FB_Plain"):
         run_main(tmp_path, "VAR\n    fb : FB_Plain(3);\nEND_VAR", ";", fb)
+
+
+def test_wstring_values_conversions_and_image_bytes(tmp_path: Path) -> None:
+    from fakes.softplc.tables import ADST_WSTRING, IG_PLC_MEMORY
+
+    rt = run_main(
+        tmp_path,
+        'VAR\n    w : WSTRING(5) := "aé$"";\n    s : STRING;\n    w2 : WSTRING;\n'
+        "    bSame : BOOL;\nEND_VAR",
+        "s := WSTRING_TO_STRING(w);\nw2 := STRING_TO_WSTRING('xy');\nbSame := w2 = \"xy\";",
+    )
+    assert (rt.read("MAIN.w"), rt.read("MAIN.s"), rt.read("MAIN.bSame")) == ('aé"', 'aé"', True)
+    sym = rt.image.lookup("MAIN.w")
+    assert (sym.size, sym.ads_type, sym.type_name) == (12, ADST_WSTRING, "WSTRING(5)")
+    raw = rt.image.read_bytes(IG_PLC_MEMORY, sym.index_offset, sym.size)
+    assert raw[:8] == 'aé"'.encode("utf-16-le") + b"\0\0"
+
+
+def test_a_wstring_variable_needs_a_conversion_to_string(tmp_path: Path) -> None:
+    with pytest.raises(PlcLoadError, match=r"convert WSTRING\(80\) to STRING.*WSTRING_TO_STRING"):
+        run_main(tmp_path, "VAR\n    w : WSTRING;\n    s : STRING;\nEND_VAR", "s := w;")
