@@ -87,7 +87,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.tcunit:
         from fakes.softplc.tcunit_run import run_and_report
 
-        result, lines = run_and_report(rt, args.max_cycles or DEFAULT_MAX_CYCLES, args.junit)
+        try:
+            result, lines = run_and_report(rt, args.max_cycles or DEFAULT_MAX_CYCLES, args.junit)
+        except PlcRuntimeError as exc:  # outside a suite (a suite's own error fails its tests)
+            print(f"runtime error after {rt.cycle_count} cycles: {exc}", file=sys.stderr)
+            return 3
         print("\n".join(lines))
         return 0 if result.ok else 1
     if args.dump_python:

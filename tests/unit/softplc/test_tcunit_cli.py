@@ -160,3 +160,16 @@ def test_array_assertions_write_protected_and_parameters(
     assert "tests: 4, passed: 2, failed: 2, skipped: 0" in out
     assert "EXP: ARRAY[2] = 2, ACT: ARRAY[1] = 5, MSG: elem" in out
     assert "EXP: SIZE = 3, ACT: SIZE = 2, MSG: size, size of arrays not matching." in out
+
+
+def test_a_run_time_error_outside_the_suites_is_one_line_and_status_3(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    main_prg = Pou("PROGRAM MAIN\nVAR\n    a : ARRAY[0..1] OF INT;\n    i : INT := 5;\nEND_VAR",
+                   "a[i] := 1;")  # fmt: skip
+    proj = write_project(tmp_path, SUITE, PRG, main_prg,
+                         tasks=[("PlcTask", 1000, ["MAIN", "PRG_TEST"])],
+                         libraries=["TcUnit"])  # fmt: skip
+    assert main([str(proj), "--tcunit"]) == 3
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "MAIN.TcPOU:" in err and "Traceback" not in err
