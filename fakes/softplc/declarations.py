@@ -360,10 +360,11 @@ def item_parts(item: Any) -> tuple[list[tuple[str, str | None]], Any, Any]:
     if isinstance(init, tf.InitializedStructure):
         return names, init, init.init
     if isinstance(init, tf.FunctionCall):  # fb : FB_X(3): arguments for FB_X's FB_init
-        return names, init, FbInitArgs(list(init.parameters or []))
-    params = getattr(getattr(init, "spec", None), "init_parameters", None)
-    if params:
-        return names, init, FbInitArgs(list(params))
+        params = list(init.parameters or [])  # FB_X() has none: a plain instance
+        return names, init, FbInitArgs(params) if params else None
+    params = [p for p in getattr(getattr(init, "spec", None), "init_parameters", None) or [] if p]
+    if params:  # (blark reads FB_X() as one None parameter: a plain instance)
+        return names, init, FbInitArgs(params)
     value = getattr(init, "value", None)
     return names, init, value
 

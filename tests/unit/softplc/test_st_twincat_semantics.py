@@ -270,7 +270,7 @@ def test_function_blocks_declared_with_fb_init_arguments(tmp_path: Path) -> None
     rt = run_main(
         tmp_path,
         "VAR\n    fbA : FB_Scaled(2.5, 7);\n    fbB : FB_Scaled(nId := 3, fGain := 0.5);\n"
-        "    fbC : FB_Scaled;\nEND_VAR",
+        "    fbC : FB_Scaled;\n    fbEdge : R_TRIG();\nEND_VAR",
         ";",
         FB_SCALED,
     )
