@@ -147,6 +147,11 @@ class TypeTable:
         try:
             return const_eval(node, self.const_lookup)
         except NotConstant as exc:
+            from fakes.softplc.libnames import missing_library_hint
+
+            lib_hint = missing_library_hint(str(exc))
+            if lib_hint is not None:  # a library's constant, e.g. an array bound
+                raise PlcLoadError(loc, f"unknown name {exc}", lib_hint) from exc
             raise PlcLoadError(
                 loc, f"{node} is not a constant expression ({exc})", "use literals or CONSTANTs"
             ) from exc

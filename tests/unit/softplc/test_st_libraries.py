@@ -105,3 +105,9 @@ def test_an_mc_function_block_the_subset_lacks_is_named(tmp_path: Path) -> None:
     with pytest.raises(PlcLoadError, match=r"MC_MoveAbsolute is part of Tc2_MC2; the soft PLC"):
         _run(tmp_path, "VAR\n    fbMove : MC_MoveAbsolute;\nEND_VAR", "fbMove();",
              libs=[*LIBS, "Tc2_MC2"])  # fmt: skip
+
+
+def test_a_library_constant_in_an_array_bound_names_the_library(tmp_path: Path) -> None:
+    # S_OK is Tc3_Module's; the project does not reference Tc3_Module
+    with pytest.raises(PlcLoadError, match=r"MAIN\.TcPOU:\d+: unknown name S_OK.*Tc3_Module"):
+        _run(tmp_path, "VAR\n    a : ARRAY[0..S_OK] OF INT;\nEND_VAR", ";")
