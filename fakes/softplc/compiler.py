@@ -7,6 +7,7 @@ Python source for every struct, function block, program, function and global lis
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import blark.transform as tf
@@ -75,23 +76,31 @@ class ProjectCompiler(ResolveMixin):
         self.qualified_assigned: set[str] = set()
         self.missing_libs: list[str] = []  # referenced libraries the soft PLC does not have
         self.extra_names: dict[str, Any] = {}  # Python implementations the module refers to
+        self.current_unit: SourceUnit | None = None  # being read, for internal-error reports
+
+    def _each(self, units: list[SourceUnit]) -> Any:
+        """The units in order, remembering the current one for internal-error reports."""
+        for u in units:
+            self.current_unit = u
+            yield u
 
     # ==== phase 1 + 2: declarations =============================================================
     def build_model(self) -> ProgramModel:
-        for u in self.units:
+        for u in self._each(self.units):
             self._register(u)
-        for u in self.units:
-            if isinstance(u.decl, tf.DataTypeDeclaration):
-                self._fill_type(u)
-        for u in self.units:  # constants first: array bounds in any list may use them
+        for u in self._each(self.units):  # constants first: array bounds anywhere may use them
             if u.decl == "GVL":
                 self._build_gvl(u, constants_only=True)
-        for u in self.units:
+        for u in self._each(self.units):
+            if isinstance(u.decl, tf.DataTypeDeclaration):
+                self._fill_type(u)
+        for u in self._each(self.units):
             if u.decl == "GVL":
                 self._build_gvl(u)
-        for u in self.units:
+        for u in self._each(self.units):
             if type(u.decl) in _KIND:
                 self._build_pou(u)
+        self.current_unit = None
         for info in self.pous.values():
             self._link_base(info)
         from fakes.softplc.scan import qualified_assignments, referenced_names
@@ -307,13 +316,21 @@ class ProjectCompiler(ResolveMixin):
                 mname,
                 u.file,
                 loc,
-                items,
+                [d for d in items if d.var.section is not VarSection.INST],
                 mbody,
                 ret,
                 pyname=f"_m_{mname.lower()}",
                 owner=info,
                 kind="method",
             )
+            for d in items:
+                if d.var.section is VarSection.INST:
+                    # kept per instance (TwinCAT allocates them in the FB), initialised once; the
+                    # hidden name has a double underscore, which no ST identifier can have
+                    hidden = DeclItem(replace(d.var, name=f"{mname}__{d.var.name}"), d.init_node)
+                    ci.inst_vars[d.var.name.lower()] = hidden
+                    info.items.append(hidden)
+                    info.model.vars.append(hidden.var)
             if lib is not None:
                 impl = lib.functions.get(f"{info.name}.{mname}".lower())
                 if impl is not None:
@@ -362,6 +379,9 @@ class ProjectCompiler(ResolveMixin):
         )
 
     def _link_base(self, info: PouInfo) -> None:
+        if info.kind is PouKind.INTERFACE:
+            self._link_interface(info)
+            return
         if info.model is None or not info.model.extends:
             return
         ext = info.model.extends
@@ -402,6 +422,19 @@ class ProjectCompiler(ResolveMixin):
                 )
             )
             depth += 1
+
+    def _link_interface(self, info: PouInfo) -> None:
+        """INTERFACE I EXTENDS J, K: I's members include J's and K's (methods and properties)."""
+        for name in info.interfaces:
+            key = name.split(".", 1)[1] if name.split(".")[0].lower() in self.libs else name
+            base = self.pous.get(key.lower())
+            if base is None or base.kind is not PouKind.INTERFACE:
+                what = "not declared" if base is None else "not an INTERFACE"
+                raise PlcLoadError(info.loc, f"{info.name} EXTENDS {name}, which is {what}",
+                                   "declare the interface or reference its library")  # fmt: skip
+            if base is info or info in base.itf_bases:
+                raise PlcLoadError(info.loc, f"{info.name} inherits from itself", "")
+            info.itf_bases.append(base)
 
     def stmts_assign_tmpl(self, g: ExprGen, place: Ex, t: Any, node: Any) -> str:
         from fakes.softplc.stmts import assign_template

@@ -20,6 +20,7 @@ from fakes.softplc.model import (
     ElementaryKind,
     ElementaryType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouType,
     ReferenceType,
@@ -51,6 +52,14 @@ class DeclItem:
 
     var: VarDecl
     init_node: Any  # blark initial-value node (expression, array/struct initialiser) or None
+
+
+@dataclass
+class FbInitArgs:
+    """``fb : FB_X(a, b := 2)``: the arguments of FB_X's FB_init beyond bInitRetains and
+    bInCopyCode, as blark nodes (InputParameterAssignment)."""
+
+    params: list[Any]
 
 
 def loc_of(file: str, node: Any) -> SourceLocation:
@@ -109,14 +118,19 @@ class TypeTable:
         up = ELEMENTARY_ALIASES.get(up, up)
         if up in ELEMENTARY:
             return ELEMENTARY[up]
-        if up == "STRING":
-            return StringType(80)
+        if up in ("STRING", "WSTRING"):
+            return StringType(80, wide=up == "WSTRING")
         if up in _ANY_NAMES:
             return ANY
-        if up in ("WSTRING", "WCHAR", "CHAR", "LDATE", "LDT", "LTOD", "__UXINT", "__XINT"):
+        if up in ("WCHAR", "CHAR", "LDATE", "LDT", "LTOD", "__UXINT", "__XINT"):
             raise PlcLoadError(loc, f"type {raw} is not supported by the soft PLC", "use STRING")
         t = self.types.get(raw.lower())
         if t is None:
+            from fakes.softplc.libnames import missing_library_hint
+
+            lib_hint = missing_library_hint(raw)
+            if lib_hint is not None:
+                raise PlcLoadError(loc, f"unknown type {raw}", lib_hint)
             hint = "declare it in a DUT or check the library references"
             if self.missing_libs:
                 hint += f" (the soft PLC lacks {', '.join(self.missing_libs)})"
@@ -133,6 +147,11 @@ class TypeTable:
         try:
             return const_eval(node, self.const_lookup)
         except NotConstant as exc:
+            from fakes.softplc.libnames import missing_library_hint
+
+            lib_hint = missing_library_hint(str(exc))
+            if lib_hint is not None:  # a library's constant, e.g. an array bound
+                raise PlcLoadError(loc, f"unknown name {exc}", lib_hint) from exc
             raise PlcLoadError(
                 loc, f"{node} is not a constant expression ({exc})", "use literals or CONSTANTs"
             ) from exc
@@ -144,13 +163,14 @@ class TypeTable:
         if isinstance(node, tf.SimpleSpecification):
             return self.spec(node.type, loc)
         if isinstance(node, tf.StringTypeSpecification):
-            if str(node.type_name).upper() != "STRING":
+            kind = str(node.type_name).upper()
+            if kind not in ("STRING", "WSTRING"):
                 raise PlcLoadError(loc, f"{node.type_name} is not supported", "use STRING")
             if node.length is None:
-                return StringType(80)
+                return StringType(80, wide=kind == "WSTRING")
             ln = node.length.length
             inner = getattr(ln, "expr", None) or getattr(ln, "expression", None) or ln
-            return StringType(self.const_int(inner, loc))
+            return StringType(self.const_int(inner, loc), wide=kind == "WSTRING")
         if isinstance(node, tf.IndirectSimpleSpecification):
             target = self.spec(node.type, loc)
             return self._indirect(node.indirection, target, loc)
@@ -165,9 +185,14 @@ class TypeTable:
             return self._indirect(node.indirection, self.spec(node.spec, loc), loc)
         if isinstance(node, tf.ArraySpecification):
             dims: list[tuple[int, int]] = []
+            if not any(isinstance(sr, tf.PartialSubrange) for sr in node.subranges):
+                elem0 = self.spec(node.type, loc)
+                if isinstance(elem0, AnyType):
+                    raise PlcLoadError(loc, "ARRAY[*] OF ANY", "give a concrete element type")
+                return OpenArrayType(elem0, len(node.subranges))
             for sr in node.subranges:
                 if not isinstance(sr, tf.PartialSubrange):
-                    raise PlcLoadError(loc, "ARRAY[*] is not supported", "give explicit bounds")
+                    raise PlcLoadError(loc, "ARRAY with both * and bounds", "give all bounds")
                 lo, hi = self.const_int(sr.start, loc), self.const_int(sr.stop, loc)
                 if hi < lo:
                     raise PlcLoadError(loc, f"array bounds {lo}..{hi} are reversed", "")
@@ -205,6 +230,9 @@ class TypeTable:
         return t
 
 
+SIZEOF_QUALIFIER = "__SIZEOF__"
+
+
 def const_eval(node: Any, lookup: Callable[[str, str | None], Any] | None) -> Any:
     """Evaluate a constant expression (literals, operators, CONSTANT variables, enum values)."""
     if isinstance(node, tf.Literal):
@@ -239,6 +267,15 @@ def const_eval(node: Any, lookup: Callable[[str, str | None], Any] | None) -> An
         and isinstance(node.elements[0], tf.FieldSelector)
     ):
         return lookup(str(node.elements[0].field.name), str(node.name.name))
+    if (
+        isinstance(node, tf.FunctionCall)
+        and str(node.name).upper() == "SIZEOF"
+        and len(node.parameters) == 1
+        and lookup is not None
+    ):  # SIZEOF(type) in a constant: asked of the lookup as the pseudo-qualifier __SIZEOF__
+        arg = node.parameters[0].value
+        if isinstance(arg, tf.SimpleVariable):
+            return lookup(str(arg.name), SIZEOF_QUALIFIER)
     if isinstance(node, tf.EnumeratedValue) and lookup is not None:
         name = str(node.name)
         if "." in name:
@@ -327,8 +364,12 @@ def item_parts(item: Any) -> tuple[list[tuple[str, str | None]], Any, Any]:
         init = item.init
     if isinstance(init, tf.InitializedStructure):
         return names, init, init.init
-    if isinstance(init, tf.FunctionCall):
-        return names, init, None
+    if isinstance(init, tf.FunctionCall):  # fb : FB_X(3): arguments for FB_X's FB_init
+        params = list(init.parameters or [])  # FB_X() has none: a plain instance
+        return names, init, FbInitArgs(params) if params else None
+    params = [p for p in getattr(getattr(init, "spec", None), "init_parameters", None) or [] if p]
+    if params:  # (blark reads FB_X() as one None parameter: a plain instance)
+        return names, init, FbInitArgs(params)
     value = getattr(init, "value", None)
     return names, init, value
 
@@ -363,6 +404,9 @@ def build_vars(
                 attributes=dict(attrs),
                 source=loc,
             )
+            if isinstance(t, OpenArrayType) and section is not VarSection.IN_OUT:
+                raise PlcLoadError(loc, f"{name} : {t.name} outside VAR_IN_OUT",
+                                   "ARRAY[*] is for VAR_IN_OUT parameters")  # fmt: skip
             out.append(DeclItem(var, init))
     return out
 

@@ -14,6 +14,7 @@ from fakes.softplc.literals import literal_value
 from fakes.softplc.model import (
     ArrayType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouKind,
     PouType,
@@ -245,6 +246,9 @@ class ExprGen(OperatorMixin):
             if ctx.owner.base is None:
                 raise self.err(node, f"SUPER^ in {ctx.owner.name}, which EXTENDS nothing", "")
             return Ex("self", ctx.owner.base.model, kind="super", extra={"pou": ctx.owner.base})
+        inst = ctx.callable.inst_vars.get(key) if ctx.callable is not None else None
+        if inst is not None and ctx.callable is not None and ctx.callable.owner is not None:
+            return self.auto_deref(self.member_ex("self", inst, ctx.callable.owner, inside=True))
         if ctx.owner is not None:
             found = ctx.owner.find_var(name)
             if found is not None:
@@ -304,8 +308,24 @@ class ExprGen(OperatorMixin):
             ex = self.read_prop(ex, node)
         ex = self.auto_deref(ex)
         t = unalias(ex.type)
+        if isinstance(t, PointerType) and not isinstance(unalias(t.target), ArrayType):
+            # p[i] = (p + i * SIZEOF(p^))^: the i-th element from where p points
+            subs = [self.expr(s) for s in el.subscripts]
+            if len(subs) != 1 or not is_intlike(subs[0].type):
+                raise self.err(node, "a pointer takes one integer index", "write p[i]")
+            unit = self.pointer_unit(t, node)
+            moved = Ex(f"_ptr_add({ex.code}, ({subs[0].code}) * {unit}, {unit})", t)
+            return self.through(moved.code, t.target, ex)
         if isinstance(t, PointerType):
-            raise self.err(node, "indexing a pointer", "dereference it first (p^[i])")
+            raise self.err(node, "indexing a POINTER TO ARRAY", "dereference it first (p^[i])")
+        if isinstance(t, OpenArrayType):  # bounds known at run time: the argument carries them
+            subs = [self.expr(s) for s in el.subscripts]
+            if len(subs) != t.ndims or not all(is_intlike(s.type) for s in subs):
+                raise self.err(node, f"{len(subs)} index(es) for {t.name}",
+                               f"give {t.ndims} integer index(es)")  # fmt: skip
+            at = f"{ex.code}.flat({', '.join(s.code for s in subs)})"
+            code = f"{ex.code}.seq[{at}]"
+            return _part_of(ex, code, t.element, f"_ItemRef({ex.code}.seq, {at})")
         if not isinstance(t, ArrayType):
             raise self.err(node, f"[] on a non-array ({getattr(t, 'name', t)})", "")
         subs = [self.expr(s) for s in el.subscripts]

@@ -101,11 +101,12 @@ ELEMENTARY_ALIASES = {
 
 @dataclass(frozen=True)
 class StringType:
-    length: int = 80  # characters; the image holds length + 1 bytes (NUL terminated)
+    length: int = 80  # characters; the image holds length + 1 of them (NUL terminated)
+    wide: bool = False  # WSTRING: UTF-16 characters of 2 bytes
 
     @property
     def name(self) -> str:
-        return f"STRING({self.length})"
+        return f"{'WSTRING' if self.wide else 'STRING'}({self.length})"
 
 
 @dataclass
@@ -143,6 +144,19 @@ class ReferenceType:
     @property
     def name(self) -> str:
         return f"REFERENCE TO {type_name(self.target)}"
+
+
+@dataclass
+class OpenArrayType:
+    """ARRAY[*] / ARRAY[*, *] OF T: a VAR_IN_OUT of a FUNCTION or METHOD that takes arrays of
+    any bounds; the value is an ``_OpenArray`` (the caller's list and its bounds)."""
+
+    element: DataType
+    ndims: int
+
+    @property
+    def name(self) -> str:
+        return f"ARRAY [{', '.join('*' * self.ndims)}] OF {type_name(self.element)}"
 
 
 @dataclass
@@ -231,6 +245,7 @@ DataType = Union[  # noqa: UP007 - forward references need the Union spelling
     StringType,
     EnumType,
     ArrayType,
+    OpenArrayType,
     ReferenceType,
     PointerType,
     AliasType,

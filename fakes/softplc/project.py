@@ -72,10 +72,17 @@ def _loc(file: str, meta: Any) -> SourceLocation:
 
 def _syntax_error(result: Any, file: str) -> PlcLoadError:
     exc = result.exception
+    # blark has already mapped the line of an UnexpectedInput into file coordinates; the text
+    # lark wrote still names the line within the code section, so that part is dropped
     line = getattr(exc, "line", None)
-    if isinstance(line, int) and result.line_map:
-        line = result.line_map.get(line, line)
     first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    first = re.sub(r",? at line \d+ col \d+", "", first)
+    col = getattr(exc, "column", None)
+    if isinstance(col, int) and col > 0:
+        first += f" (column {col})"
+    if not isinstance(line, int) or line <= 0:  # end of input: the section's last line
+        line = max(result.line_map.values()) if result.line_map else 0
+        first += " (at the end of the section: an END_IF, END_VAR, ... is missing)"
     return PlcLoadError(
         SourceLocation(file, int(line) if isinstance(line, int) else 0),
         f"syntax error: {first}",
@@ -98,7 +105,34 @@ def _first_item(result: Any, file: str) -> Any:
 
 _FILE_CACHE: dict[tuple[str, int, int], list[SourceUnit]] = {}
 _TEXT_CACHE: dict[tuple[str, str, str | None], list[SourceUnit]] = {}
-_CACHE_FORMAT = "softplc-units-1"
+_FAILED: dict[tuple[str, int, int], PlcLoadError] = {}  # files that do not parse, by stat
+_CACHE_FORMAT = "softplc-units-2"  # bumped when the preprocessing changes
+
+
+_LTIME = re.compile(r"\b(LTIME|LT)#(-?)([0-9_.]+(?:d|h|ms|m|s|us|ns)[0-9_.dhmsun]*)", re.I)
+_LTIME_PART = re.compile(r"([0-9_.]+)(ms|us|ns|d|h|m|s)", re.I)
+_NS_PER = {"d": 86_400 * 10**9, "h": 3_600 * 10**9, "m": 60 * 10**9, "s": 10**9,
+           "ms": 10**6, "us": 10**3, "ns": 1}  # fmt: skip
+
+
+def _ltime_in_ns(text: str) -> str:
+    """blark's grammar rejects LTIME literals that mix us/ns with larger units
+    (LTIME#1h7ns); they are rewritten as the same duration in ns before parsing."""
+
+    def one(m: re.Match[str]) -> str:
+        body = m.group(3)
+        if not re.search(r"(us|ns)", body, re.I) or _LTIME_PART.fullmatch(body):
+            return m.group(0)
+        parts = _LTIME_PART.findall(body)
+        if "".join(n + u for n, u in parts).lower() != body.lower():
+            return m.group(0)  # not a duration: left for the parser to report
+        total = sum(round(float(n.replace("_", "")) * _NS_PER[u.lower()]) for n, u in parts)
+        return f"{m.group(1)}#{m.group(2)}{total}ns"
+
+    return _LTIME.sub(one, text)
+
+
+_PREPROCESSORS = (_ltime_in_ns,)
 
 
 def _disk_cache_dir() -> Path | None:
@@ -127,28 +161,50 @@ def _cached(name: str, data: bytes, kind: str, parse: Any) -> list[SourceUnit]:
     if path is not None and path.is_file():
         try:
             units = pickle.loads(path.read_bytes())
-            if isinstance(units, list):
-                return units
         except Exception:  # a corrupt or foreign cache entry: parse again
-            pass
-    units = parse()
+            units = None
+        if isinstance(units, list):
+            return units
+        if isinstance(units, dict) and "error" in units:  # a file that does not parse
+            file, line, construct, hint = units["error"]
+            raise PlcLoadError(SourceLocation(file, line), construct, hint)
+    failure: PlcLoadError | None = None
+    try:
+        units = parse()
+        record: Any = units
+    except PlcLoadError as exc:  # kept too: an unchanged broken file is not parsed again
+        failure = exc
+        loc = exc.location or SourceLocation(name, 0)
+        record = {"error": (loc.file, loc.line, exc.construct, exc.hint)}
     if path is not None:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_bytes(pickle.dumps(units, protocol=pickle.HIGHEST_PROTOCOL))
+            tmp.write_bytes(pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL))
             tmp.replace(path)
         except OSError:  # a read-only home: run without the cache
             pass
+    if failure is not None:
+        raise failure
     return units  # type: ignore[no-any-return]
 
 
 def _pool_parse(path: str) -> bytes | None:
-    """Worker: the pickled units of one file, or None (the parent re-parses for the error)."""
+    """Worker: parse one file into the disk cache (units or its syntax error); None when the
+    cache is off or the file cannot be read (the parent then parses it itself)."""
+    p = Path(path)
+    if _disk_cache_dir() is None:  # no disk cache: hand the units back through the pipe
+        try:
+            return pickle.dumps(_parse_object_file(p), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:
+            return None
     try:
-        return pickle.dumps(_parse_object_file(Path(path)), protocol=pickle.HIGHEST_PROTOCOL)
+        _cached(p.name, p.read_bytes(), "object", lambda: _parse_object_file(p))
+    except PlcLoadError:
+        return b"error"
     except Exception:
         return None
+    return b"ok"
 
 
 def _prefetch(paths: list[Path]) -> None:
@@ -171,15 +227,13 @@ def _prefetch(paths: list[Path]) -> None:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         return
-    with ctx.Pool(workers) as pool:
+    with ctx.Pool(workers) as pool:  # the workers leave their results in the disk cache
         results = pool.map(_pool_parse, [str(p) for p in todo], chunksize=1)
     for p, blob in zip(todo, results, strict=True):
-        if blob is None:
+        if blob in (None, b"ok", b"error"):
             continue
-        units = pickle.loads(blob)
-        _cached(p.name, p.read_bytes(), "object", lambda u=units: u)
         st = p.stat()
-        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = units
+        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = pickle.loads(blob)
 
 
 def parse_object_file(path: Path) -> list[SourceUnit]:
@@ -189,7 +243,14 @@ def parse_object_file(path: Path) -> list[SourceUnit]:
     key = (str(path.resolve()), st.st_size, st.st_mtime_ns)
     hit = _FILE_CACHE.get(key)
     if hit is None:
-        hit = _cached(path.name, path.read_bytes(), "object", lambda: _parse_object_file(path))
+        failed = _FAILED.get(key)
+        if failed is not None:
+            raise PlcLoadError(failed.location, failed.construct, failed.hint)
+        try:
+            hit = _cached(path.name, path.read_bytes(), "object", lambda: _parse_object_file(path))
+        except PlcLoadError as exc:
+            _FAILED[key] = exc
+            raise
         _FILE_CACHE[key] = hit
     return hit
 
@@ -199,7 +260,7 @@ def _parse_object_file(path: Path) -> list[SourceUnit]:
     units: dict[str, SourceUnit] = {}
     props: dict[tuple[str, str], PropertyUnit] = {}
     try:
-        results = list(bparse.parse(path))
+        results = list(bparse.parse(path, preprocessors=_PREPROCESSORS))
     except Exception as exc:  # blark raises for XML it cannot read
         raise PlcLoadError(
             SourceLocation(file, 0), f"cannot read TwinCAT object: {exc}", "check the XML"
@@ -279,7 +340,7 @@ def parse_st_text(text: str, file: str, library: str | None = None) -> list[Sour
 
 
 def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit]:
-    res = bparse.parse_source_code(text, fn=file)
+    res = bparse.parse_source_code(text, fn=file, preprocessors=_PREPROCESSORS)
     if res.exception is not None:
         raise _syntax_error(res, file)
     code = res.transform()
@@ -289,7 +350,9 @@ def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit
     owner: SourceUnit | None = None
     for item in code.items:
         if isinstance(item, (tf.FunctionBlock, tf.Program, tf.Function, tf.Interface)):
-            owner = SourceUnit(str(item.name), item, file, body=item.body, library=library)
+            owner = SourceUnit(
+                str(item.name), item, file, body=getattr(item, "body", None), library=library
+            )
             owner.comments = comments
             units.append(owner)
         elif isinstance(item, tf.DataTypeDeclaration):

@@ -26,6 +26,8 @@ from fakes.softplc.model import ArrayType, PouKind, PouType, ProgramModel, VarSe
 LIBRARY_NAME = "TcUnit"
 ST_SOURCE = Path(__file__).parent / "lib" / "tcunit.st"
 SUITE_BASE = "FB_TESTSUITE"
+DISABLED_PREFIX = "DISABLED_"
+SUITE_CASE = "::<suite>"  # the id suffix of a suite-level problem
 _STATE_KEY = "tcunit"
 
 _FLOAT_TYPES = ("LREAL", "REAL")
@@ -43,10 +45,11 @@ class TestResult:
     asserts: int = 0
     failures: list[str] = field(default_factory=list)
     cycles: int = 0  # cycles in which TEST() ran while the test was unfinished
+    skipped: bool = False  # named DISABLED_...: TcUnit neither runs its asserts nor waits for it
 
     @property
     def passed(self) -> bool:
-        return self.finished and not self.failures
+        return self.finished and not self.failures and not self.skipped
 
 
 @dataclass
@@ -208,6 +211,8 @@ def _test(rt: Any, name: str) -> bool:
     test = suite.tests.get(name)
     if test is None:
         test = suite.tests[name] = TestResult(suite.path, name)
+        if name.upper().startswith(DISABLED_PREFIX):  # TcUnit: skipped, counted as finished
+            test.skipped = test.finished = True
     if not test.finished:
         test.cycles += 1
     st.current_test = test
@@ -328,6 +333,9 @@ def make_library() -> Library:
     lib.function("FB_TestSuite.AssertFalse", context=True)(
         lambda rt, inst, cond, msg: _record(rt, inst, not cond, "EXP: FALSE, ACT: TRUE", msg)
     )
+    from fakes.softplc import tcunit_arrays
+
+    tcunit_arrays.install(lib, _record)
     return lib
 
 
@@ -363,6 +371,7 @@ class Case:
     id: str
     passed: bool
     message: str
+    skipped: bool = False
 
 
 def cases(st: TcUnitState, max_cycles: int) -> list[Case]:
@@ -372,9 +381,11 @@ def cases(st: TcUnitState, max_cycles: int) -> list[Case]:
         if not suite.tests and not suite.broken:
             problems.append("the suite ran no TEST()")
         if problems:
-            out.append(Case(f"{suite.path}::<suite>", False, "\n".join(problems)))
+            out.append(Case(f"{suite.path}{SUITE_CASE}", False, "\n".join(problems)))
         for test in suite.tests.values():
-            if test.passed:
+            if test.skipped:
+                out.append(Case(f"{suite.path}::{test.name}", False, "disabled", skipped=True))
+            elif test.passed:
                 out.append(Case(f"{suite.path}::{test.name}", True, f"{test.asserts} asserts"))
             elif test.failures:
                 out.append(Case(f"{suite.path}::{test.name}", False, "\n".join(test.failures)))

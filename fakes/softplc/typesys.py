@@ -16,6 +16,7 @@ from fakes.softplc.model import (
     ElementaryKind,
     ElementaryType,
     EnumType,
+    OpenArrayType,
     PointerType,
     PouKind,
     PouType,
@@ -110,7 +111,7 @@ def is_interface(t: Any) -> bool:
 
 
 def is_aggregate(t: Any) -> bool:
-    return isinstance(unalias(t), (StructType, ArrayType)) or is_fb(t)
+    return isinstance(unalias(t), (StructType, ArrayType, OpenArrayType)) or is_fb(t)
 
 
 def value_range(t: Any) -> tuple[int, int] | None:
@@ -174,7 +175,7 @@ def same_type(a: Any, b: Any) -> bool:
     if isinstance(a, ArrayType) and isinstance(b, ArrayType):
         return a.dims == b.dims and same_type(a.element, b.element)
     if isinstance(a, StringType) and isinstance(b, StringType):
-        return True
+        return a.wide == b.wide
     if isinstance(a, (ReferenceType, PointerType)) and type(a) is type(b):
         return same_type(a.target, b.target)
     return False
@@ -216,6 +217,12 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
 
     if s is None:
         raise fail("the expression has no value")
+    if isinstance(t, OpenArrayType):
+        if isinstance(s, OpenArrayType) and s.ndims == t.ndims and same_type(s.element, t.element):
+            return ex.code
+        if isinstance(s, ArrayType) and len(s.dims) == t.ndims and same_type(s.element, t.element):
+            return f"_OpenArray({ex.code}, {tuple(s.dims)!r})"
+        raise fail(f"pass an array of {t.ndims} dimension(s) of {_tn(t.element, None)}")
     if t is BOOL:
         if s is BOOL:
             return ex.code
@@ -261,6 +268,9 @@ def coerce(ex: Ex, target: Any, loc: SourceLocation, what: str, pous: dict[str, 
             raise fail(f"write a typed literal such as {'T#' if t is TIME else t.name + '#'}...")
         raise fail(f"use {_tn(ex.type, ex)}_TO_{t.name}")
     if isinstance(t, StringType):
+        if isinstance(s, StringType) and s.wide != t.wide and ex.const is NOCONST:
+            src, dst = ("WSTRING", "STRING") if s.wide else ("STRING", "WSTRING")
+            raise fail(f"use {src}_TO_{dst}")
         if isinstance(s, StringType):
             if ex.const is not NOCONST:
                 return repr(ex.const[: t.length])
