@@ -1,6 +1,6 @@
 """The supervisor's sample stream: the highest rate it reads without losing a sample.
 
-Run: ``python benchmarks/bench_stream.py [--seconds S] [--speeds 1,10,20,max]``. For each speed
+Run: ``python benchmarks/bench_stream.py [--seconds S] [--speeds 1,10,20,40,60,max]``. For each speed
 it serves a target (``python -m fakes serve --speed N``, its own process), reads the PLC's sample
 ring with the supervisor's own stream (``cellctl.stream`` over ``drivers.ads_session``, real
 pyads over TCP on loopback) for S seconds and prints the samples per second received, the count
@@ -56,7 +56,7 @@ def measure(speed: str, seconds: float, *target: str) -> tuple[float, int, float
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0)
-    parser.add_argument("--speeds", default="1,10,20,max")
+    parser.add_argument("--speeds", default="1,10,20,40,60,max")
     args = parser.parse_args()
     print(f"stream benchmark, pid {os.getpid()}, {args.seconds:g} s per speed")
     for label, target in (
