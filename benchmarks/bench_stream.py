@@ -1,8 +1,8 @@
 """The supervisor's sample stream: the highest rate it reads without losing a sample.
 
-Run: ``python benchmarks/bench_stream.py [--seconds S] [--speeds 1,10,20,40,60,max]``. For each speed
-it serves a target (``python -m fakes serve --speed N``, its own process), reads the PLC's sample
-ring with the supervisor's own stream (``cellctl.stream`` over ``drivers.ads_session``, real
+Run: ``python benchmarks/bench_stream.py [--seconds S] [--speeds 1,10,20,40,60,max]``. For each
+speed it serves a target (``python -m fakes serve --speed N``, its own process), reads the PLC's
+sample ring with the supervisor's own stream (``cellctl.stream`` over ``drivers.ads_session``, real
 pyads over TCP on loopback) for S seconds and prints the samples per second received, the count
 lost and the PLC's own rate. Two targets: the composed cell (PLC program + plant, whose own speed
 caps the rate), and the cell's sample ring alone (tests/fixtures/st/sample_ring: the same ST_Sample

@@ -216,3 +216,21 @@ def contact_metrics(
         liftoffs=liftoff_count(t, f, origin),
         sustained_oscillation=sustained_oscillation(t, f, origin),
     )
+
+
+def pass_metrics(
+    t_s: npt.ArrayLike,
+    fz_n: npt.ArrayLike,
+    state: npt.ArrayLike,
+    retract_state: int,
+    force_desired_n: float,
+) -> ContactMetrics:
+    """The metrics of one pass, given from its first APPROACH sample on: over its approach,
+    contact and traverse, up to its first RETRACT sample (the retract's lift-off is none), with
+    times from the start of the approach."""
+    t, f = _arrays(t_s, fz_n)
+    retract = np.flatnonzero(np.asarray(state) == retract_state)
+    end = int(retract[0]) if retract.size and retract[0] > 0 else t.size
+    return contact_metrics(
+        t[:end], f[:end], force_desired_n, start_s=float(t[0]) if t.size else None
+    )

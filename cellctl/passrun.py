@@ -18,7 +18,7 @@ import structlog
 
 from cellctl.contract import CellClient, ContractError
 from cellctl.logbook import LogSink as Sink
-from cellctl.metrics import ContactMetrics, contact_metrics
+from cellctl.metrics import ContactMetrics, pass_metrics
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import Gap, SampleStream
 from drivers.errors import DeviceError
@@ -162,17 +162,6 @@ class Recorder:
         return np.concatenate(self.batches)
 
 
-def pass_window(rows: np.ndarray, state_value: Mapping[str, int]) -> np.ndarray:
-    """The rows from the first APPROACH sample up to the retract (the contact record)."""
-    approach = np.flatnonzero(rows["state"] == state_value["APPROACH"])
-    if approach.size == 0:
-        return rows[:0]
-    rest = rows[approach[0] :]
-    after = np.isin(rest["state"], [state_value["RETRACT"], state_value["IDLE"]])
-    end = np.flatnonzero(after)
-    return rest[: end[0]] if end.size else rest
-
-
 def run_pass(
     client: CellClient,
     stream: SampleStream,
@@ -283,11 +272,14 @@ def run_pass(
         progress.done()
     rows = recorder.rows()
     force_desired = float(active["fForceDesired"])
-    window = pass_window(rows, client.types.enum("E_CellState").values)
+    states = client.types.enum("E_CellState").values
+    approach = np.flatnonzero(rows["state"] == states["APPROACH"])
+    pass_rows = rows[approach[0] :] if approach.size else rows[:0]
     metrics = None
-    if len(window) > 1 and bool(np.all(np.diff(window["t_s"]) > 0)):
-        t = window["t_s"]
-        metrics = contact_metrics(t - t[0], window["fn"], force_desired, start_s=0.0)
+    if len(pass_rows) > 1 and bool(np.all(np.diff(pass_rows["t_s"]) > 0)):
+        metrics = pass_metrics(
+            pass_rows["t_s"], pass_rows["fn"], pass_rows["state"], states["RETRACT"], force_desired
+        )
     event("info" if fault == "NONE" else "error", f"pass ended in {state}, fault {fault}")
     return PassReport(
         rows=rows,

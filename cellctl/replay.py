@@ -21,7 +21,7 @@ import numpy as np
 
 from cellctl.errors import LogError
 from cellctl.logbook import LogData, sample_gaps
-from cellctl.metrics import ContactMetrics, contact_metrics
+from cellctl.metrics import ContactMetrics, pass_metrics
 from cellctl.plots import RunTrace, plot_overlay, plot_run
 from cellctl.samples import SAMPLE_DTYPE
 
@@ -107,10 +107,8 @@ def passes(log: LogData, force_n: float | None = None) -> list[PassResult]:
     for k, (a, b) in enumerate(pass_bounds(log), start=1):
         seg = s[a:b]
         t = seg["t_s"]
-        retract = np.flatnonzero(seg["state"] == values.get("RETRACT", -1))
-        m_end = int(retract[0]) if retract.size and retract[0] > 0 else seg.size
-        metrics = contact_metrics(
-            t[:m_end], seg["fn"][:m_end], 0.0 if f_d is None else f_d, start_s=float(t[0])
+        metrics = pass_metrics(
+            t, seg["fn"], seg["state"], values.get("RETRACT", -1), 0.0 if f_d is None else f_d
         )
         if f_d is None:  # without F_d there is no settle band: say so rather than guess
             metrics = dataclasses.replace(metrics, settle_time_s=None, settle_after_contact_s=None)
