@@ -3,7 +3,7 @@
 Shared by the paper reproduction, the pass and safety integration tests and the cell benchmark.
 The contract logic (parameter commit, requests, heartbeat, the sample ring) is the supervisor's
 own client, ``cellctl.contract`` and ``cellctl.stream``, here over the Cell's read/write by name
-instead of ADS; enum values come from the PLC program's own declarations (the loaded model).
+instead of ADS; enum values come from the PLC program's own declarations (``plc/``).
 
 Parameter presets are YAML files under config/presets/: ``params`` maps ST_Params field names to
 values (enum members by name), and ``extends`` names another preset whose params come first.
@@ -23,9 +23,9 @@ import yaml
 
 import fakes.softplc as softplc
 from cellctl.contract import CellClient, ContractError
+from cellctl.declarations import load_declarations
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import SampleStream
-from drivers.plc_types import PlcEnum, PlcMember, PlcStruct, PlcTypeTable
 from fakes.cell import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -155,20 +155,6 @@ class Recording:
     lost_samples: int
 
 
-def model_types(runtime: Any) -> PlcTypeTable:
-    """The enums and struct members of the loaded program (the soft PLC's own model)."""
-    table = PlcTypeTable()
-    for name, t in getattr(getattr(runtime, "model", None), "data_types", {}).items():
-        if hasattr(t, "values"):
-            table.enums[name] = PlcEnum(name, "INT", dict(t.values))
-        elif hasattr(t, "members"):
-            members = tuple(
-                PlcMember(m.name, getattr(m.type, "name", str(m.type)), 0, 0) for m in t.members
-            )
-            table.structs[name] = PlcStruct(name, 0, members)
-    return table
-
-
 class CellDriver:
     """The supervisor's contract client (``cellctl``) driving an in-process ``Cell``.
 
@@ -179,7 +165,7 @@ class CellDriver:
         self.cell = cell
         self.heartbeat = True  # increment stCommand.nHeartbeat while stepping
         self._cycle_s = cell.cycle_s
-        self.types = model_types(cell.runtime)
+        self.types = load_declarations(PLC_PROJECT.parent)  # the program the cell runs
         self.client = CellClient(
             cell, self.types, wait=self._wait, clock=lambda: self.cell.time_s, ack_timeout_s=0.1
         )
