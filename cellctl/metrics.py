@@ -1,11 +1,11 @@
-"""Contact metrics from a recorded log, computed the same way everywhere (CONTROL.md, "Metrics").
+"""Contact metrics from a recorded log, computed the same way everywhere (docs/metrics.md).
 
 Pure functions over arrays: ``t_s`` (sample times, seconds, increasing) and ``fz_n`` (the measured
 compressive normal force, newtons). Nothing here touches a device, a file or the PLC; the
 reproduction script, the integration tests, replay and the CLI all call these functions on the
 same kind of record, so a number means the same thing wherever it is printed.
 
-Definitions (CONTROL.md):
+Definitions (docs/metrics.md):
 - contact time: first sample with measured normal force > 1 N, from the start of the approach;
 - peak force: maximum measured normal force after contact;
 - settle time: first time after which |F - F_d| <= 1 N holds to the end of the record;

@@ -1,4 +1,4 @@
-# Reference plant "fast-cell" (CONTROL.md): a stiffer servo (tau = 20 ms) to show what a
+# Reference plant "fast-cell" (docs/plants.md): a stiffer servo (tau = 20 ms) to show what a
 # better design reaches; run it with k_e 1000, 3000 or 19163 N/m (scenarios override k_e).
 name: fast-cell
 description: Cartesian cell with a 20 ms servo lag; k_e 1000, 3000 or 19163 N/m

@@ -1,4 +1,4 @@
-# Reference plant "paper-cell" (CONTROL.md): the paper's cell as fitted to its experiments.
+# Reference plant "paper-cell" (docs/plants.md): the paper's cell as fitted to its experiments.
 # Each axis is a stiff velocity servo: 1 cycle transport delay + first-order lag tau = 60 ms,
 # fitted so that the impedance-only group (200 -> 3000) gives the paper's ~60 N peak.
 name: paper-cell

@@ -1,4 +1,4 @@
-# Paper experiment E1a (CONTROL.md, "What the paper reports").
+# Paper experiment E1a (docs/control.md, "What the paper reports").
 name: E1a
 description: "impedance only, K_e 200 free -> 3000 contact (paper Fig. 3: >60 N, ~2 s fall)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Paper experiment E1b (CONTROL.md, "What the paper reports").
+# Paper experiment E1b (docs/control.md, "What the paper reports").
 name: E1b
 description: "impedance only, K_e 500 free -> 19163 contact (paper Fig. 4: ~30 N, >5 s fall)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Paper experiment E2a (CONTROL.md, "What the paper reports").
+# Paper experiment E2a (docs/control.md, "What the paper reports").
 name: E2a
 description: "DS modulation before contact, impedance after, K_e 3000 (paper Fig. 5: <40 N, stable)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Paper experiment E2b (CONTROL.md, "What the paper reports").
+# Paper experiment E2b (docs/control.md, "What the paper reports").
 name: E2b
 description: "DS modulation before contact, impedance after, K_e 1000 (paper Fig. 6: keeps oscillating)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Paper experiment E3a (CONTROL.md, "What the paper reports").
+# Paper experiment E3a (docs/control.md, "What the paper reports").
 name: E3a
 description: "DS modulation before and after contact, K_e 3000 (paper Fig. 7: fluctuates)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Paper experiment E3b (CONTROL.md, "What the paper reports").
+# Paper experiment E3b (docs/control.md, "What the paper reports").
 name: E3b
 description: "DS modulation before and after contact, K_e 19163 (paper Fig. 8: slow)"
 extends: paper-common

@@ -1,4 +1,4 @@
-# Parameters every paper configuration shares (the paper's Section IV and CONTROL.md). The six
+# Parameters every paper configuration shares (the paper's Section IV and docs/control.md). The six
 # experiment presets extend this file; any ST_Params field not named keeps the PLC's default.
 name: paper-common
 description: "paper parameters (M_d 1, D_d 50, k_v 50, k_p 625, F_d 10 N, F_th 3 N), no traverse"
@@ -15,7 +15,7 @@ params:
   fVelocityMax: 0.3
   fAccelMax: 5.0
   fApproachDepth: 0.0         # the paper's x_d: the expected surface itself
-  # The paper's modulation, as fitted: omega 10 1/s reproduces group 3's stall (CONTROL.md:
+  # The paper's modulation, as fitted: omega 10 1/s reproduces group 3's stall (docs/control.md:
   # F = F_d / (1 + K omega / (2 k_e)) gives 5.6 N at K 3000 and 1.7 N at K 19163).
   fOmega: 10.0
   fDelta: -0.03

@@ -62,7 +62,7 @@ class Surface:
         self.point_m = (px + nx * offset_m, py + ny * offset_m, pz + nz * offset_m)
 
     def distance_m(self, x: float, y: float, z: float) -> float:
-        """Signed distance of a point to the plane, > 0 in free space (Γ of CONTROL.md)."""
+        """Signed distance of a point to the plane, > 0 in free space (Γ of docs/control.md)."""
         nx, ny, nz = self.normal
         px, py, pz = self.point_m
         return nx * (x - px) + ny * (y - py) + nz * (z - pz)

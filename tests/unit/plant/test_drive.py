@@ -312,7 +312,7 @@ def test_invalid_parameters_are_refused() -> None:
 
 @pytest.mark.parametrize("tau_s", [0.020, 0.060])
 def test_stop_distance_is_speed_times_lag_plus_delay(tau_s: float) -> None:
-    """CONTROL.md: extra travel after a stop command ≈ v · (τ + delay); here exactly."""
+    """docs/control.md: extra travel after a stop command ≈ v · (τ + delay); here exactly."""
     drive = enabled_drive(tau_s=tau_s)
     v = 0.02
     drive.command.target_velocity = int(v * INC_PER_M)
