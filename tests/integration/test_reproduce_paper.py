@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cellctl.metrics import contact_metrics
 from scripts.cell_driver import (
     PRESETS_DIR,
     CellDriver,
@@ -177,12 +176,48 @@ def test_script_writes_the_logs_figures_and_json_the_issue_names(
         t = np.array([float(r[0]) for r in body])
         f = np.array([float(r[3]) for r in body])
         assert body[0][4] == "APPROACH" and t[0] == 0.0
-        # The metrics of the written log are the ones printed: one definition everywhere.
-        again = contact_metrics(t, f, 10.0, start_s=0.0)
-        assert again.contact_time_s == pytest.approx(row["contact_time_s"], abs=1e-9)
-        assert again.peak_force_n == pytest.approx(row["peak_force_n"], abs=1e-3)
-        assert again.liftoffs == row["liftoffs"]
-        assert again.sustained_oscillation == row["sustained_oscillation"]
+        # The printed metrics are those of the written log, by the definitions of docs/metrics.md
+        # computed here sample by sample (not by cellctl.metrics, which printed them).
+        expected = _metrics_by_definition(t, f, force_desired_n=10.0)
+        assert row["contact_time_s"] == pytest.approx(expected["contact_time_s"], abs=1e-9)
+        assert row["peak_force_n"] == pytest.approx(expected["peak_force_n"], abs=1e-3)
+        assert row["settle_after_contact_s"] == pytest.approx(
+            expected["settle_after_contact_s"], abs=1e-9
+        )
+        assert row["liftoffs"] == expected["liftoffs"]
+        assert row["sustained_oscillation"] == expected["sustained_oscillation"]
+
+
+def _metrics_by_definition(t: np.ndarray, f: np.ndarray, force_desired_n: float) -> dict[str, Any]:
+    """docs/metrics.md, written out loop by loop on a 1 kHz record that starts with the approach:
+    contact at the first sample > 1 N; peak the maximum from there; settled from the first sample
+    after the last one outside 10 +- 1 N (None if the last is outside); a lift-off is a run of at
+    least 5 samples (5 ms) below 0.5 N after contact; oscillation is a peak-to-peak above 2 N over
+    the samples of the last second (None if contact falls inside it)."""
+    contact = next((i for i in range(len(f)) if f[i] > 1.0), None)
+    if contact is None:
+        return dict.fromkeys(
+            ("contact_time_s", "peak_force_n", "settle_after_contact_s", "liftoffs",
+             "sustained_oscillation"),
+        )  # fmt: skip
+    out_of_band = [i for i in range(len(f)) if abs(f[i] - force_desired_n) > 1.0]
+    settled = 0 if not out_of_band else out_of_band[-1] + 1
+    liftoffs, run = 0, 0
+    for i in range(contact, len(f)):
+        run = run + 1 if f[i] < 0.5 else 0
+        liftoffs += run == 5
+    window = [f[i] for i in range(len(f)) if t[i] >= t[-1] - 1.0 - 1e-9]
+    return {
+        "contact_time_s": float(t[contact]),
+        "peak_force_n": float(max(f[contact:])),
+        "settle_after_contact_s": (
+            None if settled >= len(f) else float(t[settled]) - float(t[contact])
+        ),
+        "liftoffs": liftoffs,
+        "sustained_oscillation": (
+            None if t[contact] > t[-1] - 1.0 + 1e-9 else max(window) - min(window) > 2.0
+        ),
+    }
 
 
 def test_presets_extend_and_fail_clearly(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""Contact metrics on synthetic force records with known answers (CONTROL.md definitions)."""
+"""Contact metrics on synthetic force records with known answers (docs/metrics.md definitions)."""
 
 from __future__ import annotations
 
@@ -128,6 +128,20 @@ def test_sustained_oscillation_threshold_on_the_last_second() -> None:
     assert m.sustained_oscillation(t, calm) is False
     decayed = base + 5.0 * np.sin(2 * math.pi * 2.3 * t) * (t < 2.9)  # rang, then stopped
     assert m.sustained_oscillation(t, decayed) is False
+
+
+def test_oscillation_window_is_the_last_full_second() -> None:
+    # Ringing that stops 0.7 s before the end is inside the last second (a shorter window would
+    # miss it); ringing that stops 1.2 s before the end is outside it (a longer one would see it).
+    t = _time(4.0)
+    base = _first_order(t, 0.3, 0.05)
+    ring = 1.5 * np.sin(2 * math.pi * 10.0 * t)  # 3 N peak to peak, 10 Hz
+    assert m.sustained_oscillation(t, base + ring * (t < t[-1] - 0.7)) is True
+    assert m.sustained_oscillation(t, base + ring * (t < t[-1] - 1.2)) is False
+    # Contact 0.7 s before the end: the last second is not entirely after contact.
+    f = _first_order(t, t[-1] - 0.7, 0.05)
+    assert m.sustained_oscillation(t, f) is None
+    assert m.sustained_oscillation(t, _first_order(t, t[-1] - 1.3, 0.05)) is False
 
 
 def test_sensor_noise_alone_is_not_an_oscillation() -> None:

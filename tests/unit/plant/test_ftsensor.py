@@ -6,15 +6,14 @@ import statistics
 
 import pytest
 
-from fakes.plant.ftsensor import (
-    GRAVITY_M_PER_S2,
-    STATUS_ERROR,
-    STATUS_SATURATION,
-    FtSensor,
-    SensorParams,
-)
+from fakes.plant.ftsensor import FtSensor, SensorParams
 
 CPF = 1_000_000
+STANDARD_GRAVITY_M_PER_S2 = 9.80665  # the conventional value (CGPM 1901), not the plant's constant
+# ATI Net F/T status word (the sensor's manual; FB_FtSensor reads the same bits): bit 31 is the
+# error summary, bit 17 saturation or an A/D error. Written here, not imported from the plant.
+STATUS_ERROR = 1 << 31
+STATUS_SATURATION = 1 << 17
 
 
 def quiet(**kw: object) -> FtSensor:
@@ -26,7 +25,7 @@ def test_counts_scaling_weight_bias_and_lever() -> None:
     s.step(0.001, (1.0, 2.0, 3.0))
     r = s.reading
     assert (r.fx, r.fy) == (1_100_000, 2_000_000)
-    assert r.fz == round((3.0 - 0.2 - 0.5 * GRAVITY_M_PER_S2) * CPF)
+    assert r.fz == round((3.0 - 0.2 - 0.5 * STANDARD_GRAVITY_M_PER_S2) * CPF)  # 0.5 kg tool weight
     # T = r x F with r = (0, 0, -0.1): Tx = 0.1 Fy, Ty = -0.1 Fx, in counts at 2e6 per N·m.
     assert (r.tx, r.ty, r.tz) == (400_000, -200_000, 0)
     assert r.status == 0
