@@ -2,7 +2,8 @@
 
     python scripts/mutate_plc.py [--files Safety FB_ParamManager ...] [--sample N] [--seed S]
                                  [--ops negate,compare,...] [--no-integration] [--jobs N]
-                                 [--report out/mutation/plc.md] [--only ID ...] [--list]
+                                 [--report out/mutation/plc.md] [--only ID ...] [--shard K/N]
+                                 [--list]
 
 Each mutant (scripts/st_mutants.py: a negated or dropped condition, a turned comparison, a
 dropped statement, a changed constant, a swapped enum member) of the selected files is compiled
@@ -240,6 +241,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-integration", action="store_true", help="ST unit tests only")
     ap.add_argument("--report", type=Path, default=REPO / "out" / "mutation" / "plc.md")
     ap.add_argument("--only", nargs="*", help="the mutants with these IDs (as the report lists)")
+    ap.add_argument("--shard", default="", help="K/N: every N-th mutant from the K-th (0-based)")
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
     args = ap.parse_args(argv)
     ops = tuple(o.strip() for o in args.ops.split(",") if o.strip())
@@ -263,6 +265,12 @@ def main(argv: list[str] | None = None) -> int:
     if args.sample and args.sample < len(todo):
         drawn = random.Random(args.seed).sample(todo, args.sample)
         todo = sorted(drawn, key=lambda m: (str(m.file), m.start))
+    if args.shard:
+        k, _, n = args.shard.partition("/")
+        if not (k.isdigit() and n.isdigit() and int(k) < int(n)):
+            print(f"mutate_plc: --shard {args.shard}: give K/N with 0 <= K < N", file=sys.stderr)
+            return 2
+        todo = todo[int(k) :: int(n)]
     if args.list:
         for m in todo:
             print(describe(m))
@@ -278,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         verdict, by = run_unit_tests(m, scratch / "st", args.timeout)
         outcomes.append(Outcome(m, verdict, by))
-        if k % 25 == 0:
+        if k % 10 == 0:
             done = f"... {k}/{len(todo)} mutants, {time.monotonic() - t0:.0f} s"
             print(done, file=sys.stderr, flush=True)
     survivors = [o for o in outcomes if o.verdict == "survived"]
