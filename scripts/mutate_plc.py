@@ -3,7 +3,7 @@
     python scripts/mutate_plc.py [--files Safety FB_ParamManager ...] [--sample N] [--seed S]
                                  [--ops negate,compare,...] [--no-integration] [--jobs N]
                                  [--report out/mutation/plc.md] [--only ID ...] [--shard K/N]
-                                 [--list]
+                                 [--resume] [--list]
 
 Each mutant (scripts/st_mutants.py: a negated or dropped condition, a turned comparison, a
 dropped statement, a changed constant, a swapped enum member) of the selected files is compiled
@@ -24,6 +24,7 @@ done, not in CI; select files and sample to bound a run. Run it under ``nice``.
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import os
 import random
@@ -230,6 +231,19 @@ def write_report(path: Path, outcomes: list[Outcome], argv: list[str], elapsed_s
     path.write_text("\n".join(body) + "\n")
 
 
+def _read_journal(path: Path) -> dict[str, tuple[str, str]]:
+    """Mutant ID -> (verdict, by) of the ST stage of an earlier run with the same report."""
+    found: dict[str, tuple[str, str]] = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                row = json.loads(line)
+                found[row["id"]] = (row["verdict"], row["by"])
+            except (ValueError, KeyError, TypeError):
+                continue  # a line cut short when the run was stopped
+    return found
+
+
 def main(argv: list[str] | None = None) -> int:
     global ROOT
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -242,6 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report", type=Path, default=REPO / "out" / "mutation" / "plc.md")
     ap.add_argument("--only", nargs="*", help="the mutants with these IDs (as the report lists)")
     ap.add_argument("--shard", default="", help="K/N: every N-th mutant from the K-th (0-based)")
+    ap.add_argument("--resume", action="store_true", help="reuse the verdicts of a stopped run")
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
     args = ap.parse_args(argv)
     ops = tuple(o.strip() for o in args.ops.split(",") if o.strip())
@@ -280,12 +295,19 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     warm_up()
     outcomes: list[Outcome] = []
+    journal = args.report.with_suffix(".jsonl")  # verdicts as they come: a stopped run resumes
+    done_before = _read_journal(journal) if args.resume else {}
+    if not args.resume:
+        journal.unlink(missing_ok=True)
     for k, m in enumerate(todo, 1):
         if m.ident in known:
             outcomes.append(Outcome(m, "equivalent", known[m.ident]))
             continue
-        verdict, by = run_unit_tests(m, scratch / "st", args.timeout)
+        verdict, by = done_before.get(m.ident) or run_unit_tests(m, scratch / "st", args.timeout)
         outcomes.append(Outcome(m, verdict, by))
+        if m.ident not in done_before:
+            with journal.open("a") as fh:
+                fh.write(json.dumps({"id": m.ident, "verdict": verdict, "by": by}) + "\n")
         if k % 10 == 0:
             done = f"... {k}/{len(todo)} mutants, {time.monotonic() - t0:.0f} s"
             print(done, file=sys.stderr, flush=True)

@@ -178,10 +178,121 @@ def test_contact_metrics_ignores_samples_before_the_start() -> None:
     assert got.liftoffs == 0
 
 
+def _known_record(ringing: bool) -> tuple[np.ndarray, np.ndarray]:
+    """0 N, contact at 0.5 s with a 14 N peak, a 10 ms dip to 0.2 N at 0.6 s, then 10.5 N; with
+    ``ringing`` the last second alternates 10 +- 1.2 N (2.4 N peak to peak, out of the band)."""
+    t = _time(3.0)
+    f = np.zeros_like(t)
+    f[(t >= 0.5 - 1e-9) & (t < 0.6 - 1e-9)] = 14.0
+    f[(t >= 0.6 - 1e-9) & (t < 0.61 - 1e-9)] = 0.2
+    f[t >= 0.61 - 1e-9] = 10.5
+    if ringing:
+        last = t >= 2.0 - 1e-9
+        f[last] = F_D_N + 1.2 * np.where(np.arange(int(last.sum())) % 2 == 0, 1.0, -1.0)
+    return t, f
+
+
+def test_contact_metrics_of_a_known_record() -> None:
+    # start_s between two samples: times count from start_s, not from the first sample kept
+    t, f = _known_record(ringing=False)
+    got = m.contact_metrics(t, f, F_D_N, start_s=0.2505)
+    assert got.contact_time_s == pytest.approx(0.5 - 0.2505, abs=1e-9)
+    assert got.peak_force_n == 14.0
+    assert got.settle_time_s == pytest.approx(0.61 - 0.2505, abs=1e-9)
+    assert got.settle_after_contact_s == pytest.approx(0.11, abs=1e-9)
+    assert got.liftoffs == 1
+    assert got.sustained_oscillation is False
+    t, f = _known_record(ringing=True)
+    got = m.contact_metrics(t, f, F_D_N, start_s=0.2505)
+    assert got.sustained_oscillation is True
+    assert got.settle_time_s is None and got.settle_after_contact_s is None
+    assert got.liftoffs == 1 and got.peak_force_n == 14.0
+
+
+def test_a_start_on_a_contact_sample_is_contact_at_zero() -> None:
+    t, f = _known_record(ringing=False)
+    got = m.contact_metrics(t, f, F_D_N, start_s=0.5)
+    assert got.contact_time_s == pytest.approx(0.0, abs=1e-12)
+    assert m.contact_time_s(t, f, start_s=0.5) == pytest.approx(0.0, abs=1e-12)
+    assert m.contact_index(t, f, start_s=0.5) == 500
+
+
+def test_each_metric_counts_from_its_start_only() -> None:
+    # An earlier contact (30 N, with a 10 ms dip and ringing) before start_s = 1 s is ignored.
+    t = _time(4.0)
+    f = _first_order(t, 1.5, 0.05)
+    f[100:200] = 30.0
+    f[150:160] = 0.0
+    f[200:300] = 20.0 * (np.arange(100) % 2)
+    start_s = 1.0
+    assert m.contact_index(t, f, start_s) == int(np.flatnonzero((t >= 1.0) & (f > 1.0))[0])
+    assert m.contact_time_s(t, f, start_s) == pytest.approx(0.5, abs=0.02)
+    assert m.peak_force_n(t, f, start_s) == pytest.approx(F_D_N, abs=1e-6)
+    assert m.liftoff_count(t, f, start_s) == 0
+    assert m.settle_time_s(t, f, F_D_N, start_s) == pytest.approx(
+        float(t[m.settle_index(f, F_D_N) or 0]) - start_s, abs=1e-12
+    )
+    f_late = _first_order(t, 3.5, 0.05)
+    f_late[100:200] = 30.0  # contact before the start: the last second is not after contact
+    assert m.sustained_oscillation(t, f_late, start_s) is None
+
+
+def test_no_contact_has_no_peak_and_no_liftoffs() -> None:
+    t = _time(1.0)
+    f = np.full_like(t, 0.5)
+    assert m.peak_force_n(t, f) is None
+    assert m.liftoff_count(t, f) is None
+    assert m.sustained_oscillation(t, f) is None
+
+
+def test_settle_index_edges() -> None:
+    assert m.settle_index(np.full(10, F_D_N), F_D_N) == 0  # in band from the first sample
+    one_out = np.full(10, F_D_N)
+    one_out[5] = 0.0
+    assert m.settle_index(one_out, F_D_N) == 6  # a single sample out of band
+    assert m.settle_index([F_D_N, 12.0], F_D_N) is None
+
+
+def test_liftoff_duration_uses_the_sample_period() -> None:
+    # Two samples 5 ms apart: the one below 0.5 N lasts one period, 5 ms: a lift-off.
+    assert m.liftoff_count([0.0, 0.005], [2.0, 0.2]) == 1
+    assert m.liftoff_count([0.0, 0.004], [2.0, 0.2]) == 0
+
+
+def test_oscillation_window_edges() -> None:
+    t = _time(3.0)
+    f = np.full_like(t, F_D_N)
+    f[:100] = 0.0  # contact at 0.1 s
+    spike = f.copy()
+    spike[-1001] = F_D_N + 3.0  # exactly 1 s before the last sample: inside the window
+    assert m.sustained_oscillation(t, spike) is True
+    spike = f.copy()
+    spike[-1002] = F_D_N + 3.0  # 1.001 s before: outside
+    assert m.sustained_oscillation(t, spike) is False
+    two = f.copy()
+    two[-500:] = F_D_N + np.where(np.arange(500) % 2 == 0, 1.0, -1.0)  # exactly 2 N peak to peak
+    assert m.sustained_oscillation(t, two) is False
+    at_edge = np.full_like(t, F_D_N)
+    at_edge[: t.size - 1001] = 0.0  # contact exactly at the start of the last second
+    assert m.sustained_oscillation(t, at_edge) is False
+
+
+def test_max_deviation_includes_both_ends() -> None:
+    t = _time(1.0)
+    f = np.full_like(t, F_D_N)
+    f[200] = 13.0  # at start_s
+    f[400] = 7.5  # at end_s
+    f[199] = 30.0  # just outside
+    f[401] = 30.0
+    assert m.max_deviation_n(t, f, F_D_N, 0.2, 0.4) == pytest.approx(3.0)
+    f[200] = F_D_N
+    assert m.max_deviation_n(t, f, F_D_N, 0.2, 0.4) == pytest.approx(2.5)
+
+
 def test_bad_input_is_rejected() -> None:
     with pytest.raises(ValueError, match="one length"):
         m.contact_time_s([0.0, 0.001], [1.0])
-    with pytest.raises(ValueError, match="increasing"):
+    with pytest.raises(ValueError, match="^t_s must be strictly increasing$"):
         m.contact_time_s([0.0, 0.0], [2.0, 2.0])
 
 
