@@ -292,7 +292,7 @@ def test_max_deviation_includes_both_ends() -> None:
 def test_bad_input_is_rejected() -> None:
     with pytest.raises(ValueError, match="one length"):
         m.contact_time_s([0.0, 0.001], [1.0])
-    with pytest.raises(ValueError, match="^t_s must be strictly increasing$"):
+    with pytest.raises(ValueError, match=r"^t_s must be strictly increasing$"):
         m.contact_time_s([0.0, 0.0], [2.0, 2.0])
 
 
