@@ -29,7 +29,9 @@ import multiprocessing
 import os
 import random
 import re
+import resource
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -62,8 +64,8 @@ MAX_CYCLES = 20_000  # as tests/contract/test_plc_units.py
 @dataclass
 class Outcome:
     mutant: Mutant
-    verdict: str  # killed, survived, invalid, equivalent
-    by: str  # what killed it (an ST test, "timeout", "integration"), or why invalid
+    verdict: str  # killed, survived, invalid, equivalent, unknown
+    by: str  # what killed it (an ST test, the CPU budget, "integration ..."), or why not counted
 
 
 def _group(m: Mutant) -> str:
@@ -92,9 +94,12 @@ def equivalents(doc: Path = EQUIVALENTS_DOC) -> dict[str, str]:
 # --- the ST unit tests, in a forked child ---------------------------------------------------------
 
 
-def _child(m: Mutant, scratch: Path, conn: Connection) -> None:
+def _child(m: Mutant, scratch: Path, cpu_s: float, conn: Connection) -> None:
     from fakes.softplc import PlcLoadError, load_project, project, tcunit
 
+    # A CPU-time budget, not a wall-clock one: on a loaded machine a healthy mutant takes minutes
+    # of wall time, while one that loops for ever is stopped by SIGXCPU whatever the load.
+    resource.setrlimit(resource.RLIMIT_CPU, (int(cpu_s), int(cpu_s) + 5))
     os.environ["SOFTPLC_CACHE_DIR"] = "off"  # the mutated file is parsed fresh, not cached
     copy = scratch / m.file.name
     copy.write_text(m.apply(m.file.read_text()))
@@ -119,18 +124,22 @@ def _child(m: Mutant, scratch: Path, conn: Connection) -> None:
     conn.send(("killed", failed[0]) if failed else ("survived", ""))
 
 
-def run_unit_tests(m: Mutant, scratch: Path, timeout_s: float) -> tuple[str, str]:
+def run_unit_tests(m: Mutant, scratch: Path, cpu_s: float) -> tuple[str, str]:
     ctx = multiprocessing.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(m, scratch, send))
+    proc = ctx.Process(target=_child, args=(m, scratch, cpu_s, send))
     proc.start()
     send.close()
-    verdict: tuple[str, str] = ("killed", "timeout")  # an endless loop is noticed on a target too
-    if recv.poll(timeout_s):
+    verdict: tuple[str, str] = ("unknown", "no answer within the wall-clock limit")
+    if recv.poll(max(1800.0, 30.0 * cpu_s)):
         try:
             verdict = recv.recv()
         except EOFError:
-            verdict = ("killed", "crash")
+            proc.join()
+            if proc.exitcode == -signal.SIGXCPU:  # an endless loop: a watchdog on the target
+                verdict = ("killed", f"CPU budget of {cpu_s:.0f} s")
+            else:
+                verdict = ("killed", f"crash (exit {proc.exitcode})")
     proc.kill()
     proc.join()
     return verdict
@@ -179,7 +188,7 @@ def run_integration(m: Mutant, repo: Path, timeout_s: float) -> tuple[str, str]:
             timeout=timeout_s,
         )  # fmt: skip
     except subprocess.TimeoutExpired:
-        return ("killed", "integration timeout")
+        return ("unknown", "the integration tests did not finish in time")
     finally:
         (repo / rel).write_text(original)
     if res.returncode == 0:
@@ -204,7 +213,8 @@ def score_lines(outcomes: list[Outcome]) -> list[str]:
         mark = "" if goal is None else f"  (goal {goal:.0%}: {'met' if met else 'MISSED'})"
         lines.append(
             f"{g:16s} {score:7.1%} killed {n['killed']:4d}, survived {n['survived']:3d}, "
-            f"equivalent {n['equivalent']:3d}, invalid {n['invalid']:3d}{mark}"
+            f"equivalent {n['equivalent']:3d}, invalid {n['invalid']:3d}, "
+            f"unknown {n['unknown']}{mark}"
         )
     return lines
 
@@ -225,6 +235,8 @@ def write_report(path: Path, outcomes: list[Outcome], argv: list[str], elapsed_s
     body = ["# ST mutation run", "", f"{command}, {len(outcomes)} mutants in {elapsed_s:.0f} s", "",
             "```", *score_lines(outcomes), "```", "", "## Survivors", ""]  # fmt: skip
     body += [f"- {survivor_line(o)}" for o in outcomes if o.verdict == "survived"] or ["none"]
+    unknown = [f"- {survivor_line(o)}: {o.by}" for o in outcomes if o.verdict == "unknown"]
+    body += ["", "## Unknown (no verdict: run them again with --only)", "", *(unknown or ["none"])]
     body += ["", "## Invalid (rejected by the compiler)", ""]
     invalid = [f"- {survivor_line(o)}: {o.by}" for o in outcomes if o.verdict == "invalid"]
     body += invalid or ["none"]
@@ -238,7 +250,8 @@ def _read_journal(path: Path) -> dict[str, tuple[str, str]]:
         for line in path.read_text().splitlines():
             try:
                 row = json.loads(line)
-                found[row["id"]] = (row["verdict"], row["by"])
+                if row["by"] != "timeout":  # wall-clock verdicts of older runs are not kept
+                    found[row["id"]] = (row["verdict"], row["by"])
             except (ValueError, KeyError, TypeError):
                 continue  # a line cut short when the run was stopped
     return found
@@ -251,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ops", default=",".join(DEFAULT_OPERATORS), help=f"of {', '.join(OPERATORS)}")
     ap.add_argument("--sample", type=int, default=0, help="test N mutants drawn at random (0: all)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--timeout", type=float, default=60.0, help="seconds per mutant, ST tests")
+    ap.add_argument("--cpu", type=float, default=60.0, help="CPU seconds per mutant, ST tests")
     ap.add_argument("--no-integration", action="store_true", help="ST unit tests only")
     ap.add_argument("--report", type=Path, default=REPO / "out" / "mutation" / "plc.md")
     ap.add_argument("--only", nargs="*", help="the mutants with these IDs (as the report lists)")
@@ -303,7 +316,7 @@ def main(argv: list[str] | None = None) -> int:
         if m.ident in known:
             outcomes.append(Outcome(m, "equivalent", known[m.ident]))
             continue
-        verdict, by = done_before.get(m.ident) or run_unit_tests(m, scratch / "st", args.timeout)
+        verdict, by = done_before.get(m.ident) or run_unit_tests(m, scratch / "st", args.cpu)
         outcomes.append(Outcome(m, verdict, by))
         if m.ident not in done_before:
             with journal.open("a") as fh:
@@ -318,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         if cache.is_dir():
             shutil.copytree(cache, scratch / "cache", dirs_exist_ok=True)
         for o in survivors:
-            o.verdict, by = run_integration(o.mutant, repo, 900.0)
+            o.verdict, by = run_integration(o.mutant, repo, 3600.0)
             o.by = by or o.by
     elapsed = time.monotonic() - t0
     for o in outcomes:
