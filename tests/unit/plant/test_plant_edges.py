@@ -113,6 +113,19 @@ def test_each_channel_past_its_range_saturates_and_clips_to_its_own_limit() -> N
         assert getattr(s.reading, channel) == round(clipped * CPF), channel
 
 
+def test_garbage_spans_the_whole_dint_range_with_a_healthy_status() -> None:
+    s = _quiet()
+    s.garbage()
+    counts: list[int] = []
+    for _ in range(50):
+        s.step(CYCLE_S, (0.0, 0.0, 0.0))
+        r = s.reading
+        assert r.status == 0
+        counts += [r.fx, r.fy, r.fz, r.tx, r.ty, r.tz]
+    assert all(-(1 << 31) <= c < (1 << 31) for c in counts)
+    assert min(counts) < -(1 << 30) and max(counts) > (1 << 30)  # both signs, far out
+
+
 def test_status_word_bounds_and_clearing_a_fault() -> None:
     s = _quiet()
     s.corrupt_status(0)  # any UDINT, 0 included
