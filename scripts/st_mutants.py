@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 OPERATORS = ("negate", "drop-operand", "logic", "compare", "drop-stmt", "const", "enum", "arith")
@@ -74,6 +74,7 @@ class Mutant:
     mutated: str  # the same line after it
     column: int  # of the edit in its line
     old: str = ""  # the replaced text, whitespace collapsed
+    nth: int = 0  # earlier mutants of the file with the same line text, column and edit
 
     @property
     def what(self) -> str:
@@ -83,7 +84,8 @@ class Mutant:
     @property
     def ident(self) -> str:
         """Stable name across unrelated edits: file, operator, a digest of the line and the edit."""
-        h = hashlib.sha1(f"{self.original}|{self.column}|{self.new}".encode())
+        key = f"{self.original}|{self.column}|{self.new}" + (f"|{self.nth}" if self.nth else "")
+        h = hashlib.sha1(key.encode())
         return f"{self.file.stem}:{self.operator}:{h.hexdigest()[:8]}"
 
     def apply(self, text: str) -> str:
@@ -211,7 +213,13 @@ def mutants(path: Path, enums: dict[str, list[str]], operators: tuple[str, ...])
         _statements(b, toks, ops)
         _token_ops(b, toks, enums, ops)
     b.out.sort(key=lambda m: (m.start, m.operator))
-    return b.out
+    seen: dict[str, int] = {}
+    unique = []
+    for m in b.out:  # the same edit of two identical lines: number the later ones
+        n = seen.get(m.ident, 0)
+        seen[m.ident] = n + 1
+        unique.append(replace(m, nth=n) if n else m)
+    return unique
 
 
 def _conditions(b: _Builder, toks: list[Token], ops: set[str]) -> None:
