@@ -17,7 +17,7 @@ equivalent (a line "- `ID`: reason") count as neither killed nor survived.
 Prints one line per surviving mutant (file:line, operator, the mutated line, its ID), then the
 score per folder and overall, and writes the same as Markdown to --report. Reads plc/, writes
 only under out/mutation/ (and the soft PLC's parse cache for the unmutated files). Slow: a full
-run is about 1700 mutants at 1-7 s each, so it is run before a change to those folders is called
+run is 1480 mutants at 2-8 CPU-s each, so it is run before a change to those folders is called
 done, not in CI; select files and sample to bound a run. Run it under ``nice``.
 """
 
