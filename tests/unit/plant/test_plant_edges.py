@@ -44,15 +44,18 @@ def test_a_surface_with_a_general_normal() -> None:
 
 
 def test_friction_on_a_tilted_surface_opposes_the_tangential_velocity() -> None:
-    n = np.array([0.0, 0.6, 0.8])
-    s = Surface(SurfaceParams(normal=(0.0, 0.6, 0.8), stiffness_n_per_m=10_000.0, friction_mu=0.5))
+    n = np.array([2.0, 1.0, 2.0]) / 3.0
+    s = Surface(SurfaceParams(normal=(2.0, 1.0, 2.0), stiffness_n_per_m=10_000.0, friction_mu=0.5))
     pos = -0.001 * n  # 1 mm deep: 10 N
-    vel = np.array([0.03, 0.02, -0.04])
+    vel = np.array([0.03, 0.02, -0.01])  # with a normal part: vn = 0.02 m/s
     f = np.array(s.force(tuple(pos), tuple(vel)))
     tangential = vel - (vel @ n) * n
     expected = 10.0 * n - 0.5 * 10.0 * tangential / np.linalg.norm(tangential)
     assert f == pytest.approx(expected, abs=1e-9)
     assert s.normal_force_n == pytest.approx(10.0) and s.penetration_m == pytest.approx(0.001)
+    # exactly 1 N of normal force is a force like any other
+    one = Surface(SurfaceParams(stiffness_n_per_m=1000.0))
+    assert one.force((0.0, 0.0, -0.001), (0.0, 0.0, 0.0)) == pytest.approx((0.0, 0.0, 1.0))
 
 
 def test_surface_parameter_bounds() -> None:
