@@ -116,6 +116,18 @@ def test_each_channel_past_its_range_saturates_and_clips_to_its_own_limit() -> N
         assert getattr(s.reading, channel) == round(clipped * CPF), channel
 
 
+def test_noise_is_independent_between_channels() -> None:
+    s = FtSensor(SensorParams(seed=3))
+    rows = []
+    for _ in range(3000):  # more than one noise block
+        s.step(CYCLE_S, (0.0, 0.0, 0.0))
+        r = s.reading
+        rows.append((r.fx, r.fy, r.fz, r.tx, r.ty, r.tz))
+    corr = np.corrcoef(np.array(rows, dtype=np.float64).T)
+    off_diagonal = corr[~np.eye(6, dtype=bool)]
+    assert float(np.max(np.abs(off_diagonal))) < 0.1
+
+
 def test_garbage_spans_the_whole_dint_range_with_a_healthy_status() -> None:
     s = _quiet()
     s.garbage()
