@@ -1,7 +1,7 @@
 """Stability pre-check of a parameter block: the discrete contact loop over a stiffness range.
 
 Pure computation (numpy/scipy), no I/O. The loop is the PLC's normal axis in contact, cycle by
-cycle as ``FB_ForceControl`` runs it (CONTROL.md "One control cycle"), linearised where the law
+cycle as ``FB_ForceControl`` runs it (docs/control.md, "One cycle"), linearised where the law
 is piecewise (no saturation, the contact flag set):
 
 - sensor and filter: ``F_e = k_e p`` (``p`` penetration), ``F̄ ← α F̄ + (1−α) F_e``,
@@ -37,7 +37,7 @@ from cellctl.param_checks import CYCLE_S, ParamIssue
 from cellctl.params import ParamBlock
 
 # ζ below this: an oscillatory contact. On the paper cell (τ 60 ms, k_e 19163 N/m) the paper's
-# E2b (K_e 1000, "keeps oscillating") has ζ 0.061 ringing at 2.3 Hz (CONTROL.md's simulation:
+# E2b (K_e 1000, "keeps oscillating") has ζ 0.061 ringing at 2.3 Hz (docs/control.md's simulation:
 # 2.3 Hz with lift-off; the soft PLC with the reference plant: 2.4 Hz), E1b (K_e 19163, slow
 # but settling) 0.18, E2a (K_e 3000, "stable") 0.48; the GUARDED presets have real poles (ζ 1)
 # over 1000..19163 N/m.

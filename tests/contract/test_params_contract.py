@@ -256,7 +256,7 @@ def test_damping_warning_matches_the_plcs_ringing(preset: str) -> None:
     warned = [i.reason for i in stability_issues(block, PAPER_CELL)] == ["DAMPING"]
     t, f = _run_on_paper_cell(preset, 4.0)
     last = f[t > t[-1] - 1.0]
-    sustained = float(np.ptp(last)) > 2.0  # CONTROL.md: peak-to-peak over the last 1 s > 2 N
+    sustained = float(np.ptp(last)) > 2.0  # docs/metrics.md: peak-to-peak over the last 1 s > 2 N
     assert warned == sustained == (preset == "e2b")
     if warned:
         contact = int(np.argmax(f > 1.0))

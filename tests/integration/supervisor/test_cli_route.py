@@ -15,9 +15,10 @@ from tests.integration.supervisor.conftest import REPO, ServedCell, cellctl, one
 USER, PASSWORD = "Administrator", "route-test-secret"  # what the served target accepts
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def guarded() -> Iterator[ServedCell]:
-    """A served cell whose add-route service knows credentials (given by environment only)."""
+    """A served cell whose add-route service knows credentials (given by environment only).
+    One per test: once a route is added, the target serves only routed clients."""
     env = {"CELLCTL_SIM_ROUTE_USER": USER, "CELLCTL_SIM_ROUTE_PASSWORD": PASSWORD}
     old = {k: os.environ.get(k) for k in env}
     os.environ.update(env)

@@ -144,6 +144,6 @@ def test_the_sensor_reads_the_tools_inertial_force() -> None:
     s = quiet(tool_mass_kg=2.0)
     s.step(0.001, (0.0, 0.0, 3.0), (1.0, 0.0, 5.0))
     r = s.reading
-    assert r.fz == round((3.0 - 2.0 * (GRAVITY_M_PER_S2 + 5.0)) * CPF)
+    assert r.fz == round((3.0 - 2.0 * (STANDARD_GRAVITY_M_PER_S2 + 5.0)) * CPF)
     assert r.fx == round(-2.0 * CPF)
     assert r.fy == 0

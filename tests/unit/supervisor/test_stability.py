@@ -1,4 +1,4 @@
-"""cellctl.stability: the contact-loop pre-check against the paper, CONTROL.md and physics.
+"""cellctl.stability: the contact-loop pre-check against the paper, docs/control.md and physics.
 
 The presets run on the reference plants they are tuned for (config/plants/): paper-cell
 (tau 60 ms, k_e 19163 N/m) and fast-cell (tau 20 ms, k_e 1000..19163 N/m).
@@ -41,7 +41,7 @@ def test_e2b_warns_poorly_damped_at_the_papers_frequency() -> None:
     assert issues("e2b") == [("warning", "DAMPING")]
     [issue] = stability_issues(load_preset("e2b", TABLE).block, PAPER_CELL)
     assert issue.figures["damping_ratio"] < WARN_DAMPING
-    # CONTROL.md: "modulated approach, 1000: rings at ~2.3 Hz, lift-off"
+    # docs/control.md: "modulated approach, 1000: rings at ~2.3 Hz, lift-off"
     assert issue.figures["frequency_hz"] == pytest.approx(2.3, abs=0.1)
     assert "damping ratio 0.06" in issue.message and "2.3 Hz" in issue.message
 
@@ -51,7 +51,7 @@ def test_e3_warns_that_the_force_never_settles(preset: str, stall_n: float) -> N
     assert issues(preset) == [("warning", "SETTLING")]
     block = load_preset(preset, TABLE).block
     [point] = contact_loop(block, PAPER_CELL)
-    # CONTROL.md: the force stalls at F = F_d / (1 + K omega / (2 k_e))
+    # docs/control.md: the force stalls at F = F_d / (1 + K omega / (2 k_e))
     k, omega = block.number("fStiffnessContact"), block.number("fOmega")
     expected = 10.0 / (1.0 + k * omega / (2.0 * 19163.0))
     assert point.equilibrium_force_n == pytest.approx(expected, rel=1e-9)
