@@ -19,7 +19,7 @@ def test_table1_gives_the_papers_k_e_and_the_units_slip_intercept() -> None:
     r = fit_file(TABLE1)
     assert r.k_e_n_per_m == pytest.approx(19163, rel=0.01)
     assert r.k_e_std_n_per_m == pytest.approx(155.6, rel=0.01)  # standard error, 6 points
-    assert r.intercept_n == pytest.approx(-53.6, abs=0.05)  # docs/control.md: N, not the paper's -53605
+    assert r.intercept_n == pytest.approx(-53.6, abs=0.05)  # docs/control.md: N, not -53605
     assert r.points == 6
     # zero force at 2.8 mm, short of the first point: softer below it, 8 N / 3.2 mm = 2500 N/m
     assert r.knee is not None and r.knee.kind == "before the first point"
