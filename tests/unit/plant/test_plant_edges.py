@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from fakes.plant.drive import MODE_CSV, Drive, DriveParams, DriveState
 from fakes.plant.ftsensor import FtSensor, SensorFault, SensorParams
 from fakes.plant.plant import Plant, PlantParams
 from fakes.plant.surface import Surface, SurfaceParams
+from tests.unit.plant.test_drive import enabled_drive
 
 CYCLE_S = 0.001
 CPF = 1_000_000  # counts per N and per N·m (the defaults)
@@ -154,26 +154,16 @@ def test_status_word_bounds_and_clearing_a_fault() -> None:
 # ---- drive --------------------------------------------------------------------------------------
 
 
-def _enabled(**params: object) -> Drive:
-    drive = Drive(DriveParams(**params))  # type: ignore[arg-type]
-    drive.command.mode_of_operation = MODE_CSV
-    for cw in (0x06, 0x06, 0x07, 0x0F):
-        drive.command.controlword = cw
-        drive.step(CYCLE_S)
-    assert drive.state is DriveState.OPERATION_ENABLED
-    return drive
-
-
 def test_error_code_bounds() -> None:
     for code in (1, 0xFFFF):
-        _enabled().inject_fault(code)
+        enabled_drive().inject_fault(code)
     for code in (0, 0x10000):
         with pytest.raises(ValueError, match=r"1\.\.0xFFFF"):
-            _enabled().inject_fault(code)
+            enabled_drive().inject_fault(code)
 
 
 def test_a_quick_stop_travels_v_squared_over_two_a_and_forgets_the_old_command() -> None:
-    drive = _enabled(quick_stop_decel_m_per_s2=10.0)
+    drive = enabled_drive(quick_stop_decel_m_per_s2=10.0)
     drive.command.target_velocity = int(0.1 * INC_PER_M)
     for _ in range(600):
         drive.step(CYCLE_S)
