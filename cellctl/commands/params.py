@@ -19,7 +19,7 @@ from cellctl.contract import ContractError
 from cellctl.declarations import load_declarations
 from cellctl.errors import UserError
 from cellctl.param_checks import CheckResult, check_block
-from cellctl.params import ParamBlock, diff_blocks, format_diff, format_value, parse_assignments
+from cellctl.params import ParamBlock, diff_blocks, format_diff, parse_assignments
 from cellctl.presets import available_presets, load_preset
 from cellctl.target import Connection, add_target_options, connect
 
@@ -158,6 +158,3 @@ def run_load(args: argparse.Namespace) -> int:
     with connect(args) as conn:
         preset = load_preset(args.preset, load_declarations())
         return _apply(args, conn, preset.block, f"preset {preset.name}")
-
-
-__all__ = ["ParamsRefused", "active_block", "check", "commit", "format_value"]
