@@ -7,11 +7,15 @@
 
 ``serve`` prints exactly one line, ``listening HOST:PORT net-id NETID``, once it accepts
 connections (``--port 0`` picks a free port), then runs until SIGINT/SIGTERM. ``--project``
-serves a soft PLC project alone (no plant, no I/O map). A TwinCAT restart over ADS (system port
-10000: write_control RECONFIG, then RESET) reloads the PLC sources, as a deploy does; the ADS file
-service of port 10000 stores files under ``--files DIR``. ``inject`` sends one control command
-(drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault AXIS, shift-surface MM, estop,
-clear-faults, step N, stats, state) and prints its JSON answer.
+serves a soft PLC project alone (no plant, no I/O map). The ADS file service of port 10000 keeps
+its files under ``--files DIR`` (a temp dir per run by default); ``DIR/boot`` is the target's boot
+folder (``fakes.boot``): seeded with the configured project's tree when it holds no project,
+booted instead of the configured project when it does. A TwinCAT restart over ADS (system port
+10000: write_control RECONFIG, then RESET) compiles and runs the boot folder's sources, as
+``cellctl deploy`` does it; sources that do not load are refused and the old program runs on.
+``inject`` sends one control command (drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault
+AXIS, shift-surface MM, estop, clear-faults, step N, stats, state, fail-write N, fail-rename N)
+and prints its JSON answer.
 
 Routes (``--route``, ``ads.routes``) make the target serve the listed clients only, as a TwinCAT
 router does; without any, loopback clients are served. Binding another address than loopback
@@ -54,6 +58,8 @@ INJECT_ARGS: dict[str, str | None] = {
     "step": "cycles",
     "stats": None,
     "state": None,
+    "fail-write": "count",
+    "fail-rename": "count",
 }
 
 
@@ -92,37 +98,54 @@ def _options(config: Path | None) -> ServiceOptions:
         raise UserError(str(exc)) from exc
 
 
-def _build_target(args: argparse.Namespace) -> Any:
-    """The stepped target: the composed cell, or the bare soft PLC with --project.
-
-    Called again on every TwinCAT restart (RECONFIG, then RESET), which reloads the sources.
-    """
+def _configured_project(args: argparse.Namespace) -> Path:
+    """The .plcproj the command line or the sim.yaml names."""
     if args.project is not None:
-        from fakes.serve import RuntimeTarget
-        from fakes.softplc.runtime import load_project
-
-        return RuntimeTarget(load_project(args.project))
+        return Path(args.project)
     if args.config is None:
         raise UserError("serve needs --config config/sim.yaml (or --project PLCPROJ)")
+    from fakes.config import ConfigError, load_sim
+
+    try:
+        return load_sim(args.config).plc_project
+    except ConfigError as exc:
+        raise UserError(str(exc)) from exc
+
+
+def _build_target(args: argparse.Namespace, project: Path) -> Any:
+    """The stepped target running ``project``: the composed cell, or the bare soft PLC with
+    --project."""
+    from fakes.softplc.runtime import load_project
+
+    runtime = load_project(project)
+    if args.project is not None:
+        from fakes.serve import RuntimeTarget
+
+        return RuntimeTarget(runtime)
     from fakes.cell import Cell
 
-    return CellTarget(Cell.from_config(args.config))
+    return CellTarget(Cell.from_config(args.config, runtime=runtime))
 
 
-def _reload_target(args: argparse.Namespace, old: Any) -> Any:
-    """A TwinCAT restart: the PLC program is loaded afresh, the machine stays where it is.
+def _reload_target(files_root: Path, old: Any) -> Any:
+    """A TwinCAT restart: the boot folder's program is loaded afresh (``fakes.boot``), the
+    machine stays where it is.
 
     For the composed cell the new runtime is linked to the same plant (axes keep their
     positions, the surface its shift), as a restarted CX5130 finds its drives as they were.
     """
+    from fakes.boot import boot_project
+    from fakes.softplc.runtime import load_project
+
+    runtime = load_project(boot_project(files_root))
     if isinstance(old, CellTarget):
         from fakes.cell import Cell
-        from fakes.softplc.runtime import load_project
 
         cell = old.cell
-        runtime = load_project(cell.config.plc_project)
         return CellTarget(Cell(runtime, cell.plant, cell.io_map, config=cell.config))
-    return _build_target(args)
+    from fakes.serve import RuntimeTarget
+
+    return RuntimeTarget(runtime)
 
 
 class _CurrentStderr:
@@ -164,18 +187,30 @@ def serve(args: argparse.Namespace) -> int:
             f"served as the routes allow ({len(options.routes)} configured)",
             file=sys.stderr,
         )
+    from fakes.boot import BootFolderError, boot_dir, find_project, seed
+
+    files_root: Path | None = args.files
     try:
-        target = _build_target(args)
+        configured = _configured_project(args)
+        booted = find_project(boot_dir(files_root)) if files_root is not None else None
+        target = _build_target(args, booted or configured)
     except (OSError, ValueError, PlcLoadError) as exc:
         # Load errors (fakes.softplc, fakes.config) say file:line and what is wrong.
-        raise UserError(str(exc)) from exc
+        where = f" (the boot project in {boot_dir(files_root)})" if booted and files_root else ""
+        raise UserError(f"{exc}{where}") from exc
     _log_to_stderr()
     service = CellService.with_options(
         target,
         options,
-        files_root=args.files,
-        reload=lambda: _reload_target(args, service.target),
+        files_root=files_root,
+        reload=lambda: _reload_target(service.files_root, service.target),
     )
+    if booted is None:
+        try:
+            seed(service.files_root, configured)
+        except (OSError, BootFolderError) as exc:
+            service.stop()
+            raise UserError(f"cannot seed the boot folder: {exc}") from exc
     # The PLC clock thread must get the interpreter soon after its sleep ends, not after a busy
     # ADS reader thread's full 5 ms default slice: that lateness would be an overrun.
     sys.setswitchinterval(SWITCH_INTERVAL_S)
@@ -253,7 +288,10 @@ def main(argv: list[str] | None = None) -> int:
     p_serve.add_argument("--config", type=Path, help="config/sim.yaml")
     p_serve.add_argument("--project", type=Path, help="serve this .plcproj alone (no plant)")
     p_serve.add_argument(
-        "--files", type=Path, help="directory behind the ADS file service (default: a temp dir)"
+        "--files",
+        type=Path,
+        help="directory behind the ADS file service; DIR/boot is the boot folder the target "
+        "boots and deploys replace (default: a temp dir per run)",
     )
     p_serve.add_argument("--host", help="bind address (default 127.0.0.1)")
     p_serve.add_argument("--port", type=int, help="TCP port (0 picks a free one)")

@@ -8,8 +8,10 @@ stopped PLC task does not execute) and then lets the ADS server sample notificat
 cycle boundary.
 
 Control commands (see ``fakes.ads.control``): drop, delay {ms}, step {cycles}, stats, state,
-and the plant faults the target offers (freeze-sensor, corrupt-sensor, drive-fault {axis},
-shift-surface {mm}, estop, clear-faults), each mapped onto the cell method of that name.
+fail-write {count} and fail-rename {count} (the file service refuses the request after the next
+``count``, see ``fakes.ads.files``), and the plant faults the target offers (freeze-sensor,
+corrupt-sensor, drive-fault {axis}, shift-surface {mm}, estop, clear-faults), each mapped onto
+the cell method of that name.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from fakes.ads.routes import Route, RouteTable
 from fakes.ads.server import DEFAULT_NET_ID, AdsServer
 from fakes.ads.transport import TransportLimits
 from fakes.ads.udp import RouteService
+from fakes.boot import report_load
 from fakes.softplc.errors import PlcRuntimeError
 from fakes.softplc.tables import PlcImage
 
@@ -235,8 +238,8 @@ class CellService:
 
     def _system_changed(self, old: AdsState, new: AdsState) -> None:
         # CONFIG -> RUN is TwinCAT's restart, which loads the boot project: the fake reloads its
-        # program. Loading takes a while, so it runs beside the clock; until it is done the
-        # system reads INIT and port 851 does not exist, as on a target that is starting.
+        # program (fakes.boot). Loading takes a while, so it runs beside the clock; until it is
+        # done the system reads INIT and port 851 does not exist, as on a target that starts.
         if self._reload is None or old != AdsState.CONFIG or new != AdsState.RUN:
             return
         self.server.system.state = AdsState.INIT
@@ -248,12 +251,16 @@ class CellService:
         assert self._reload is not None
         try:
             target = self._reload()
-        except Exception as exc:  # a broken program leaves TwinCAT in CONFIG with an error
-            log.error("reloading the PLC program failed", error=str(exc))
+        except Exception as exc:
+            # A program that does not load is refused: the old one runs on (from where it
+            # paused), and the reason is left in the boot-data folder for the deploy to read.
+            log.error("loading the boot project failed, the old program runs on", error=str(exc))
+            report_load(self.files_root, str(exc))
             with self.server.lock:
                 self.reload_error = str(exc)
-                self.server.system.state = AdsState.CONFIG
+                self.server.system.state = AdsState.RUN
             return
+        report_load(self.files_root, None)
         with self.server.lock:
             self.target = target
             if self._explicit_faults is None:
@@ -290,6 +297,8 @@ class CellService:
         register("step", self._cmd_step)
         register("stats", lambda _: self.stats())
         register("state", self._cmd_state)
+        register("fail-write", self._file_fault("write"))
+        register("fail-rename", self._file_fault("rename"))
         for name, (method, arg) in PLANT_FAULTS.items():
             if callable(getattr(self._fault_target, method, None)):
                 register(name, self._fault(method, arg))
@@ -323,6 +332,18 @@ class CellService:
             "plc": self.server.plc.state.name,
             "cycles": self._service_cycles,
         }
+
+    def _file_fault(self, op: str) -> Callable[[dict[str, Any]], Any]:
+        def run(command: dict[str, Any]) -> int:
+            count = int(command.get("count", 0))
+            files = self.server.files
+            if files is None:
+                raise ValueError("this target has no file service")
+            with self.server.lock:
+                files.fail_after(op, count)
+            return count
+
+        return run
 
     def _fault(self, method: str, arg: str | None) -> Callable[[dict[str, Any]], Any]:
         def run(command: dict[str, Any]) -> Any:

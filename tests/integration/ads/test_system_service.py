@@ -124,25 +124,31 @@ def test_restart_reloads_the_program(tmp_path: Path) -> None:
             system.close()
 
 
-def test_failed_reload_stays_in_config(tmp_path: Path) -> None:
+def test_a_program_that_does_not_load_is_refused_and_the_old_one_runs_on(tmp_path: Path) -> None:
     def reload() -> DoubleTarget:
         raise RuntimeError("MAIN.TcPOU:3: syntax error")
 
-    service = CellService(
-        DoubleTarget(), net_id=next_net_id(), speed=None, files_root=tmp_path, reload=reload
-    )
+    old = DoubleTarget()
+    service = CellService(old, net_id=next_net_id(), speed=None, files_root=tmp_path, reload=reload)
     with service:
-        system = connect(service, 10000)
+        system, plc = connect(service, 10000), connect(service)
         try:
+            service.advance(4)
             system.write_control(AdsState.RECONFIG, 0, 0, pyads.PLCTYPE_INT)
             system.write_control(AdsState.RESET, 0, 0, pyads.PLCTYPE_INT)
             deadline = time.monotonic() + RELOAD_WAIT_S
             while service.reload_error is None and time.monotonic() < deadline:
                 time.sleep(0.01)
-            assert system.read_state()[0] == 15
+            assert system.read_state()[0] == 5
             assert service.stats()["reload_error"] == "MAIN.TcPOU:3: syntax error"
+            assert service.target is old and service.reloads == 0
+            report = tmp_path / "bootdata" / "softplc-load-error.txt"
+            assert report.read_text() == "MAIN.TcPOU:3: syntax error\n"
+            service.advance(2)  # the old program continues where it paused
+            assert plc.read_by_name("GVL_Test.nCounter", pyads.PLCTYPE_UDINT) == 6
         finally:
             system.close()
+            plc.close()
 
 
 class CrashingTarget(DoubleTarget):
