@@ -13,5 +13,8 @@ ads:                            # the ADS server's section (validated by the ser
                                 # and CELLCTL_SIM_ROUTE_PASSWORD in the environment); off: none
   routes: []                    # none: loopback clients only; with routes, only the listed:
                                 #   - {name: engineering-pc, net_id: 192.168.1.20.1.1, host: 192.168.1.20}
+  # files: ../out/sim-target     # behind the ADS file service; files/boot is the boot folder the
+                                # target boots and `cellctl deploy` replaces (default: a temp
+                                # dir per run; serve --files DIR overrides)
 clock:                          # the service's clock (validated by the service)
   speed: realtime               # realtime | N (accelerated) | max

@@ -189,7 +189,7 @@ def serve(args: argparse.Namespace) -> int:
         )
     from fakes.boot import BootFolderError, boot_dir, find_project, seed
 
-    files_root: Path | None = args.files
+    files_root: Path | None = args.files or options.files
     try:
         configured = _configured_project(args)
         booted = find_project(boot_dir(files_root)) if files_root is not None else None

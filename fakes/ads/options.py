@@ -5,7 +5,9 @@ command line, never the file), ``port`` (0 picks a free one), ``net_id``, ``udp_
 discovery/add-route service: 48899 by default, 0 a free port, ``off`` none; when ``port`` is 0
 and no ``--udp-port`` is given on the command line, a free one, so parallel served cells do not
 collide) and
-``routes`` (a list of ``{name, net_id, host}``). ``clock:`` has ``speed``. Pure validation: every
+``routes`` (a list of ``{name, net_id, host}``) and ``files`` (the directory behind the ADS file
+service, relative to the sim.yaml; its ``boot/`` is the target's boot folder, ``fakes.boot``;
+default: a temp dir per run). ``clock:`` has ``speed``. Pure validation: every
 error names the source, the key and what is allowed.
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any
 
 from fakes.ads.clock import parse_speed
@@ -21,7 +24,7 @@ from fakes.ads.routes import Route, RouteError, is_loopback, parse_route
 from fakes.ads.server import DEFAULT_NET_ID
 from fakes.ads.udp import UDP_PORT
 
-_ADS_KEYS = {"host", "port", "net_id", "udp_port", "routes"}
+_ADS_KEYS = {"host", "port", "net_id", "udp_port", "routes", "files"}
 _CLOCK_KEYS = {"speed"}
 _ROUTE_KEYS = {"name", "net_id", "host"}
 
@@ -59,6 +62,7 @@ class ServiceOptions:
     udp_port_given: bool = False  # False: a free UDP port when ``port`` is 0
     routes: tuple[Route, ...] = ()
     allow_remote: bool = False
+    files: Path | None = None  # the file service's directory; None: a temp dir per run
 
     @property
     def effective_udp_port(self) -> int | None:
@@ -79,6 +83,14 @@ class ServiceOptions:
         options = cls()
         if ads.get("routes") is not None:
             options = replace(options, routes=_routes(ads["routes"], source))
+        if ads.get("files") is not None:
+            files = ads["files"]
+            if not isinstance(files, str) or not files.strip():
+                raise OptionsError(f"{source}: ads.files: must be a directory path, got {files!r}")
+            path = Path(files).expanduser()
+            options = replace(
+                options, files=path if path.is_absolute() else Path(source).parent / path
+            )
         options = options.override(
             host=ads.get("host"),
             port=ads.get("port"),

@@ -19,6 +19,15 @@ def test_sections_of_the_shipped_sim_yaml() -> None:
     assert options.speed == 1.0
 
 
+def test_the_file_service_directory_is_relative_to_the_sim_yaml(tmp_path: Path) -> None:
+    source = str(tmp_path / "sim.yaml")
+    assert ServiceOptions.from_sections({}, {}, source).files is None  # a temp dir per run
+    relative = ServiceOptions.from_sections({"files": "target"}, {}, source)
+    assert relative.files == tmp_path / "target"
+    absolute = ServiceOptions.from_sections({"files": "/srv/cell"}, {}, source)
+    assert absolute.files == Path("/srv/cell")
+
+
 def test_overrides_win_and_are_checked() -> None:
     options = ServiceOptions.from_sections(
         {"host": "127.0.0.1", "port": 48898, "net_id": "5.1.2.3.1.1"}, {"speed": "max"}
@@ -37,6 +46,7 @@ def test_overrides_win_and_are_checked() -> None:
         ({"hots": "x"}, {}, "ads.hots: unknown key"),
         ({}, {"speed": "fast"}, "clock.speed"),
         ({}, {"rate": 1}, "clock.rate: unknown key"),
+        ({"files": ""}, {}, "ads.files: must be a directory path"),
     ],
 )
 def test_errors_name_the_key(
