@@ -163,13 +163,18 @@ class Deployment:
             problem = self._verify(system, source.version)
         except _InstallError as exc:
             if not exc.touched:
+                runs = " and its program runs on" if previous is not None else ""
                 raise DeployError(
                     f"deploy to {self.name} failed: {exc}; the boot folder on the target is "
-                    "unchanged and its program runs on"
+                    f"unchanged{runs}"
                 ) from None
             problem = str(exc)
         except (AdsError, DeployError) as exc:
             problem = f"restarting TwinCAT failed: {exc}"
+        except KeyboardInterrupt:  # never leave a half-replaced boot folder behind
+            self._progress("interrupted; restoring the previous boot project")
+            self._progress(self._restore(system, files, snapshot, previous, rollback))
+            raise
         if problem is None:
             self._progress(f"running version {source.version}")
             return result

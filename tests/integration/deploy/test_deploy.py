@@ -239,6 +239,15 @@ def deploy_sim(tmp_path: Path) -> tuple[int, str, str]:
     return out.returncode, out.stdout, out.stderr
 
 
+def test_a_kept_boot_folder_is_booted_instead_of_the_configured_project(tmp_path: Path) -> None:
+    copy_plc(tmp_path / "files" / "boot", "5.5.5")
+    served = serve("--speed", "realtime", "--files", str(tmp_path / "files"), "--udp-port", "off")
+    try:
+        assert running(served) == (5, "5.5.5")
+    finally:
+        served.stop()
+
+
 def test_help_says_what_deploy_does() -> None:
     out = cellctl("deploy", "--help")
     assert out.returncode == 0
