@@ -158,6 +158,11 @@ class Deployment:
             self._progress(f"uploading {len(source.files)} files ({source.size_bytes} bytes)")
             self._install(files, source.files, [f.path for f in old if f.path not in stale],
                           old_dirs)  # fmt: skip
+            if previous is not None:  # still IDLE or FAULT? a pass may have started meanwhile
+                try:
+                    self._check_cell(note="")
+                except DeployError as exc:
+                    raise _InstallError(f"{exc}, TwinCAT was not restarted", touched=True) from None
             self._progress("restarting TwinCAT (CONFIG, then RUN)")
             self._restart(system)
             problem = self._verify(system, source.version)
@@ -183,7 +188,7 @@ class Deployment:
                           + self._restore(system, files, snapshot, previous, rollback))  # fmt: skip
 
     # ---- steps -----------------------------------------------------------------------------------
-    def _check_cell(self) -> str | None:
+    def _check_cell(self, note: str = "; nothing was changed") -> str | None:
         """The running program's version, after checking that no pass runs (None: no PLC)."""
         try:
             with AdsSession(self.address, local_net_id=self.local_net_id,
@@ -199,8 +204,7 @@ class Deployment:
             ) from None
         if state not in SAFE_CELL_STATES:
             doing = "drives are armed: disarm" if state == "ARMED" else "a pass runs: let it end"
-            raise DeployError(f"target {self.name} is {state} ({doing} first); nothing was "
-                              "changed")  # fmt: skip
+            raise DeployError(f"target {self.name} is {state} ({doing} first){note}")
         return version
 
     def _keep(self, snapshot: dict[str, bytes], version: str | None) -> Path | None:

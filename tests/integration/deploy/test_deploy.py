@@ -21,6 +21,7 @@ from cellctl.contract import CellClient
 from drivers.ads_session import AdsSession, parse_address
 from fakes.ads.control import ControlClient
 from tests.integration.supervisor.conftest import REPO, ServedCell, cellctl, one_line_error, serve
+from tests.unit.boot.test_bootproject import boot_folder
 
 pytestmark = pytest.mark.slow
 
@@ -190,6 +191,20 @@ def test_a_source_that_does_not_load_is_refused_and_the_old_program_runs_on(
     assert tree(files / "boot") == before
     assert running(cell) == (5, VERSION)
     assert cell.inject("state")["cycles"] > cycles  # the old program kept its cycles going
+
+
+def test_a_twincat_binary_boot_project_is_refused_by_the_soft_target(
+    cell: ServedCell, files: Path, tmp_path: Path
+) -> None:
+    before = tree(files / "boot")
+    boot = boot_folder(tmp_path)  # CurrentConfig.xml, Plc/Port_851.app, ... as XAE exports them
+    write_manifest(boot, VERSION)
+    code, _, err = deploy(cell, boot, tmp_path / "rb")
+    assert code == 2
+    line = one_line_error(err)
+    assert "holds no PLC project (.plcproj): the soft target boots Structured Text" in line
+    assert f"version {VERSION} runs on" in line
+    assert tree(files / "boot") == before and running(cell) == (5, VERSION)
 
 
 @pytest.fixture
