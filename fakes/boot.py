@@ -28,6 +28,7 @@ BOOT_SUBDIR = "boot"  # fakes.ads.files maps path roots 2 and 4 here
 BOOTDATA_SUBDIR = "bootdata"  # path root 3
 LOAD_ERROR_NAME = "softplc-load-error.txt"
 _SKIPPED = {"__pycache__", "_Boot", "_CompileInfo"}
+MAX_SEED_FILES = 5000  # a PLC project has tens to hundreds; more means the wrong folder
 
 
 class BootFolderError(ValueError):
@@ -66,9 +67,10 @@ def boot_project(files_root: Path) -> Path:
 
 
 def project_tree(plcproj: Path) -> Path:
-    """The folder a project is deployed as: the nearest one (up to 3 levels) with a ``.sln``."""
+    """The folder a project is deployed as: the nearest one with a ``.sln`` up to XAE's
+    solution / system (.tsproj) / PLC project nesting, else the ``.plcproj``'s own folder."""
     folder = plcproj.resolve().parent
-    for candidate in [folder, *list(folder.parents)[:3]]:
+    for candidate in [folder, *list(folder.parents)[:2]]:
         if any(candidate.glob("*.sln")):
             return candidate
     return folder
@@ -78,15 +80,16 @@ def seed(files_root: Path, plcproj: Path) -> Path:
     """Copy the configured project's tree into an empty boot folder; returns its ``.plcproj``."""
     tree = project_tree(plcproj)
     target = boot_dir(files_root)
-    target.mkdir(parents=True, exist_ok=True)
+    copies: list[tuple[Path, Path]] = []
     for dirpath, dirnames, filenames in os.walk(tree):
         dirnames[:] = sorted(d for d in dirnames if d not in _SKIPPED and not d.startswith("."))
         rel = Path(dirpath).relative_to(tree)
-        for name in filenames:
-            if name.startswith("."):
-                continue
-            (target / rel).mkdir(parents=True, exist_ok=True)
-            shutil.copy2(Path(dirpath) / name, target / rel / name)
+        copies += [(Path(dirpath) / n, target / rel / n) for n in filenames if n[0] != "."]
+        if len(copies) > MAX_SEED_FILES:
+            raise BootFolderError(f"{tree} holds more than {MAX_SEED_FILES} files: not a project")
+    for source, dest in copies:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, dest)
     return target / plcproj.resolve().relative_to(tree)
 
 
