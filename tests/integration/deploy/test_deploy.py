@@ -207,6 +207,23 @@ def test_a_twincat_binary_boot_project_is_refused_by_the_soft_target(
     assert tree(files / "boot") == before and running(cell) == (5, VERSION)
 
 
+def test_sources_are_not_sent_to_a_twincat_boot_folder(
+    cell: ServedCell, files: Path, tmp_path: Path
+) -> None:
+    marker = files / "boot" / "CurrentConfig.xml"  # what every TwinCAT 3 boot folder holds
+    marker.write_text("<TcSmProject/>\n")
+    try:
+        before = tree(files / "boot")
+        code, _, err = deploy(cell, PLC, tmp_path / "rb")
+        assert code == 2
+        assert "boots a TwinCAT boot project (CurrentConfig.xml), not PLC sources" in (
+            one_line_error(err)
+        )
+        assert tree(files / "boot") == before and not (tmp_path / "rb").exists()
+    finally:
+        marker.unlink()
+
+
 @pytest.fixture
 def stepped(tmp_path: Path) -> Iterator[ServedCell]:
     served = serve("--speed", "stepped", "--files", str(tmp_path / "files"), "--udp-port", "off")
