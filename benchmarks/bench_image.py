@@ -102,7 +102,7 @@ def cell_project() -> None:
 
     path = Path(__file__).resolve().parent.parent / "plc/CellCtl/CellPlc/CellPlc.plcproj"
     try:
-        rt = load_project(path)
+        rt = load_project(path, tasks=["PlcTask"])  # not the test task (PRG_Tests)
     except Exception as exc:  # the synthetic figures above stand on their own
         print(f"cell project not measured: {exc}")
         return

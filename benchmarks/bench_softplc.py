@@ -77,7 +77,9 @@ def main() -> None:
               f"(load average {os.getloadavg()[0]:.1f}; target: <= 10 s)")  # fmt: skip
 
     t0 = time.perf_counter()
-    rt = load_project(args.project)
+    # the cell's own task only: its test task (PRG_Tests) is not part of the cell's cycle
+    cell = args.project.resolve() == CELL_PLC.resolve()
+    rt = load_project(args.project, tasks=["PlcTask"] if cell else None)
     load_s = time.perf_counter() - t0
     src = load_project_sources(args.project)
     n_stmts = sum(

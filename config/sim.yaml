@@ -4,6 +4,7 @@
 plant: paper-cell               # plants/paper-cell.yaml
 scenario: nominal               # scenarios/nominal.yaml
 plc_project: ../plc/CellCtl/CellPlc/CellPlc.plcproj
+plc_tasks: PlcTask              # tasks the cell runs (TestTask, the ST unit tests, stays off)
 io_map: io/cellctl.yaml         # links of the plant to GVL_IO (like TwinCAT's I/O links)
 ads:                            # the ADS server's section (validated by the service)
   host: 127.0.0.1               # another address also needs serve --allow-remote

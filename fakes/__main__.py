@@ -120,7 +120,7 @@ def _reload_target(args: argparse.Namespace, old: Any) -> Any:
         from fakes.softplc.runtime import load_project
 
         cell = old.cell
-        runtime = load_project(cell.config.plc_project)
+        runtime = load_project(cell.config.plc_project, tasks=cell.config.plc_tasks)
         return CellTarget(Cell(runtime, cell.plant, cell.io_map, config=cell.config))
     return _build_target(args)
 

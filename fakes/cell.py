@@ -77,7 +77,7 @@ class Cell:
             load = getattr(softplc, "load_project", None)
             if load is None:
                 raise RuntimeError("fakes.softplc.load_project is not available")
-            runtime = load(config.plc_project)
+            runtime = load(config.plc_project, tasks=config.plc_tasks)
         plant = Plant(config.plant_params)
         return cls(runtime, plant, IoMap.from_file(config.io_map), config=config)
 

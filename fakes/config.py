@@ -115,6 +115,8 @@ class SimFile:
     plant: str = "paper-cell"
     scenario: str = "nominal"
     plc_project: str = "../plc/CellCtl/CellPlc/CellPlc.plcproj"  # relative to the file
+    # The tasks of the project the cell runs (comma-separated): not the test task (PRG_Tests).
+    plc_tasks: str = "PlcTask"
     io_map: str = "io/cellctl.yaml"
     ads: dict[str, Any] = field(default_factory=dict)  # the ADS server's section (its own schema)
     clock: dict[str, Any] = field(default_factory=dict)  # the service clock's section
@@ -132,6 +134,7 @@ class SimConfig:
     io_map: Path
     ads: dict[str, Any]
     clock: dict[str, Any]
+    plc_tasks: tuple[str, ...] = ("PlcTask",)
 
 
 # ---- generic loading ---------------------------------------------------------------------------
@@ -403,7 +406,15 @@ def load_sim(source: str | Path | Mapping[str, Any], base_dir: Path | None = Non
         io_map=_path(sim.io_map, base),
         ads=sim.ads,
         clock=sim.clock,
+        plc_tasks=_task_names(sim.plc_tasks, where),
     )
+
+
+def _task_names(text: str, where: str) -> tuple[str, ...]:
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise ConfigError(f"{where}: plc_tasks: name at least one task of the project (PlcTask)")
+    return names
 
 
 def _path(ref: str, base: Path) -> Path:

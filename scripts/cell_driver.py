@@ -33,6 +33,7 @@ CONFIG_DIR = REPO / "config"
 PRESETS_DIR = CONFIG_DIR / "presets"
 PLC_PROJECT = REPO / "plc" / "CellCtl" / "CellPlc" / "CellPlc.plcproj"
 IO_MAP = "io/cellctl.yaml"
+CELL_TASKS = ("PlcTask",)  # the cell's task; the test task (PRG_Tests) does not run here
 HEARTBEAT_PERIOD_CYCLES = 100  # well inside any sensible fHeartbeatTimeout (default 0.5 s)
 _DRAIN_PERIOD_CYCLES = 1000  # the ring holds 2048 samples: drain at least twice per wrap
 
@@ -58,7 +59,7 @@ def take_fresh_runtime() -> Any:
     """A runtime in its cold-start state: the unrun copy once, then newly loaded ones."""
     global _fresh_runtime, _fresh_used
     if _fresh_runtime is None or _fresh_used:
-        _fresh_runtime = softplc.load_project(PLC_PROJECT)
+        _fresh_runtime = softplc.load_project(PLC_PROJECT, tasks=CELL_TASKS)
     _fresh_used = True
     return _fresh_runtime
 
@@ -67,7 +68,7 @@ def preload_runtime() -> None:
     """Load the unrun copy in this process now, so that forked children inherit it."""
     global _fresh_runtime, _fresh_used
     if _fresh_runtime is None or _fresh_used:
-        _fresh_runtime = softplc.load_project(PLC_PROJECT)
+        _fresh_runtime = softplc.load_project(PLC_PROJECT, tasks=CELL_TASKS)
         _fresh_used = False
 
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import traceback
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +16,12 @@ from fakes.softplc.compiler import ProjectCompiler
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
 from fakes.softplc.library import Library, resolve_library
 from fakes.softplc.model import PouKind, ProgramModel, SourceLocation, TaskConfig
-from fakes.softplc.project import SourceUnit, load_project_sources, parse_st_text
+from fakes.softplc.project import (
+    ProjectSources,
+    SourceUnit,
+    load_project_sources,
+    parse_st_text,
+)
 
 
 class Runtime:
@@ -141,6 +148,20 @@ def _system_info_unit(tasks: list[TaskConfig]) -> SourceUnit:
     return unit
 
 
+def select_tasks(found: list[TaskConfig], names: Sequence[str], project: str) -> list[TaskConfig]:
+    """The tasks of ``found`` that ``names`` lists (case-insensitive, as TwinCAT's names)."""
+    by_name = {t.name.lower(): t for t in found}
+    missing = [n for n in names if n.lower() not in by_name]
+    if missing or not names:
+        raise PlcLoadError(
+            SourceLocation(project, 0),
+            f"no task {missing[0]!r} in the project" if missing else "no task selected",
+            f"its tasks: {', '.join(t.name for t in found) or 'none'}",
+        )
+    wanted = {n.lower() for n in names}
+    return [t for t in found if t.name.lower() in wanted]
+
+
 def _gcd_all(values: list[int]) -> int:
     g = 0
     for v in values:
@@ -148,9 +169,25 @@ def _gcd_all(values: list[int]) -> int:
     return g
 
 
-def load_project(path: str | Path, libraries: list[Library] | None = None) -> Runtime:
-    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError."""
+def load_project(
+    path: str | Path,
+    libraries: list[Library] | None = None,
+    *,
+    tasks: Sequence[str] | None = None,
+) -> Runtime:
+    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError.
+
+    Every task of the project runs, or with ``tasks`` only those named (as a TwinCAT
+    configuration that disables the others: a test task calling PRG_Tests, say).
+    """
     src = load_project_sources(path)
+    if tasks is not None and src.tasks:  # without task objects: the implicit PlcTask (MAIN)
+        src = dataclasses.replace(src, tasks=select_tasks(src.tasks, tasks, src.path.name))
+    return _compile(src, libraries)
+
+
+def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
+    """The runtime of the project's sources and its tasks."""
     libs: dict[str, Library] = {}
     explicit = {lib.name.lower(): lib for lib in libraries or []}
     for lib in libraries or []:

@@ -168,7 +168,7 @@ class Plc:
     def __init__(self) -> None:
         from fakes.softplc import load_project
 
-        self.rt = load_project(PLC_PROJECT)
+        self.rt = load_project(PLC_PROJECT, tasks=["PlcTask"])
         self.rt.run(1)
         self.reject = TABLE.enum("E_ParamReject")
 

@@ -156,6 +156,7 @@ def test_fixture_project_enables_drives_on_the_soft_plc() -> None:
     if load is None:
         pytest.skip("fakes.softplc.load_project is not available yet")
     cell = Cell.from_config(SIM)
+    assert [t.name for t in cell.runtime._task_configs] == ["PlcTask"]  # sim.yaml's plc_tasks
     assert cell.io.direct_count == cell.io.link_count == 33
     cell.step(10)
     assert all(d.state is DriveState.OPERATION_ENABLED for d in cell.plant.drives)

@@ -56,6 +56,13 @@ def test_sim_yaml_resolves_names_and_paths() -> None:
     assert sim.plc_project.is_absolute()
     assert sim.io_map == (CONFIG_DIR / "io" / "cellctl.yaml").resolve()
     assert sim.ads["host"] == "127.0.0.1"
+    assert sim.plc_tasks == ("PlcTask",)  # the cell's task; the test task stays off
+
+
+def test_sim_plc_tasks_lists_the_tasks_the_cell_runs() -> None:
+    assert load_sim({"plc_tasks": "PlcTask, SlowTask"}).plc_tasks == ("PlcTask", "SlowTask")
+    with pytest.raises(ConfigError, match="plc_tasks: name at least one task"):
+        load_sim({"plc_tasks": " , "})
 
 
 def test_scenario_moves_surface_and_start_along_the_normal() -> None:

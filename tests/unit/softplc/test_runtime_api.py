@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fakes.softplc import PlcRuntimeError, load_project
+from fakes.softplc import PlcLoadError, PlcRuntimeError, load_project
 from fakes.softplc.__main__ import main as cli_main
 from tests.unit.softplc.stproj import Dut, Gvl, Pou, write_project
 
@@ -139,3 +139,27 @@ def test_cli_exits_non_zero_with_the_load_error(tmp_path: Path) -> None:
     assert res.returncode != 0
     assert "MAIN.TcPOU:9: undeclared name nMissing" in res.stderr
     assert res.stdout == ""
+
+
+def test_tasks_selects_which_tasks_run(tmp_path: Path) -> None:
+    """As a TwinCAT configuration that disables a task: the test task's program is not called."""
+    prg = Pou("PROGRAM PRG_Tests\nVAR\n    nRuns : UDINT;\nEND_VAR", "nRuns := nRuns + 1;")
+    proj = write_project(
+        tmp_path,
+        ST_POINT,
+        GVL_IO,
+        MAIN,
+        prg,
+        tasks=[("PlcTask", 1000, ["MAIN"]), ("TestTask", 10000, ["PRG_Tests"])],
+    )
+    every = load_project(proj)
+    every.run(20)
+    assert (every.read("MAIN.nCount"), every.read("PRG_Tests.nRuns")) == (20, 2)
+    cell = load_project(proj, tasks=["plctask"])  # names as TwinCAT's: case-insensitive
+    cell.run(20)
+    assert (cell.read("MAIN.nCount"), cell.read("PRG_Tests.nRuns")) == (20, 0)
+    assert cell.tick_ns == 1_000_000
+    with pytest.raises(PlcLoadError, match=r"no task 'SlowTask'.*its tasks: PlcTask, TestTask"):
+        load_project(proj, tasks=["SlowTask"])
+    with pytest.raises(PlcLoadError, match="no task selected"):
+        load_project(proj, tasks=[])
