@@ -12,6 +12,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 ORDER = 50
 
 
@@ -26,7 +28,8 @@ def _replay(args: argparse.Namespace) -> int:
 
     path = Path(args.file)
     log = read_log(path, allow_partial=args.recover)
-    results = replay.passes(log, args.force)
+    # a sensor log (cellctl sensor stream --log) has Net F/T records and no PLC samples
+    results = replay.passes(log, args.force) if log.samples.size else []
     _gaps, lost = sample_gaps(log.samples["cycle"])
     rows = [p.row() for p in results]
     if args.plot:
@@ -35,7 +38,8 @@ def _replay(args: argparse.Namespace) -> int:
         replay.write_csv(log, Path(args.csv))
     if args.json:
         _print_json({"file": str(path), "samples": int(log.samples.size), "lost_samples": lost,
-                     "complete": log.complete, "passes": rows})  # fmt: skip
+                     "wrench_records": int(log.wrench.size), "complete": log.complete,
+                     "passes": rows})  # fmt: skip
     else:
         print(f"{path}: {log.samples.size} samples, {lost} lost, {len(rows)} pass(es)"
               + ("" if log.complete else " (truncated file: complete chunks only)"))  # fmt: skip
@@ -50,6 +54,11 @@ def _replay(args: argparse.Namespace) -> int:
                 print(f"  {key} = {r[key]}")
         if log.samples.size and not rows:
             print("no pass in the log (no APPROACH sample)")
+        if log.wrench.size:
+            w = log.wrench
+            print(f"{w.size} Net F/T records on /sensor/wrench over {np.ptp(w['t_s']):.3f} s, "
+                  f"mean Fx {w['fx'].mean():.3f} Fy {w['fy'].mean():.3f} "
+                  f"Fz {w['fz'].mean():.3f} N")  # fmt: skip
     if args.live:
         from cellctl.live import replay_live
 
@@ -70,6 +79,8 @@ def _info(args: argparse.Namespace) -> int:
         f"samples: {info['samples']}, duration {info['duration_s']:.3f} s, "
         f"lost {info['lost_samples']}"
     )
+    if info["wrench_records"]:
+        print(f"Net F/T records (/sensor/wrench): {info['wrench_records']}")
     for gap in info["gaps"][:20]:
         print(f"  gap after cycle {gap['after_cycle']}: {gap['missing']} missing")
     for topic, count in info["channels"].items():

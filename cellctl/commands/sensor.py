@@ -3,7 +3,9 @@
 Talks to the box (or to ``python -m fakes.netft``) through ``drivers.netft``: calibration from
 ``http://HOST:HTTP_PORT/netftapi2.xml``, RDT over UDP ``HOST:RDT_PORT``. Every command sends *stop*
 when it ends, Ctrl-C included. ``stream`` ends with one summary line (records, rate, mean force,
-loss); it exits 1 when a record reported an error status (saturation first), 0 otherwise.
+loss); it exits 1 when a record reported an error status (saturation first), 0 otherwise. With
+``--log FILE`` every record also goes to an MCAP log on ``/sensor/wrench`` (the pass log's schema
+family, ``cellctl.logbook.wrench``), with the summary as events and diagnostics; writes only FILE.
 """
 
 from __future__ import annotations
@@ -11,17 +13,27 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from cellctl.errors import UserError
-from drivers.netft import HTTP_PORT, RDT_PORT, NetFtClient, NetFtError, Reading, StatusKind
+from drivers.netft import (
+    HTTP_PORT,
+    RDT_PORT,
+    Calibration,
+    NetFtClient,
+    NetFtError,
+    Reading,
+    StatusKind,
+)
 
 ORDER = 80
 BIAS_CHECK_RECORDS = 100  # records averaged after a bias to show what is left
 INFO_TIMEOUT_S = 1.0  # how long to wait for the one record of `info`
+DEFAULT_RDT_RATE_HZ = 1000.0  # the box's output rate when netftapi2.xml does not give it
 
 
 class SensorError(UserError):
@@ -48,6 +60,9 @@ def register(sub: Any) -> None:
     common(stream)
     stream.add_argument("--seconds", type=_positive, default=5.0, help="how long (5)")
     stream.add_argument("--buffered", action="store_true", help="buffered RDT mode")
+    stream.add_argument(
+        "--log", type=Path, metavar="FILE.mcap", help="write every record to an MCAP log"
+    )
     stream.set_defaults(func=cmd_stream)
 
 
@@ -107,14 +122,56 @@ class Summary:
         return sum(self.by_status.get(k.value, 0) for k in (StatusKind.SATURATED, StatusKind.ERROR))
 
 
-def _collect(client: NetFtClient, count: int, timeout_s: float) -> Summary:
+def _collect(
+    client: NetFtClient,
+    count: int,
+    timeout_s: float,
+    keep: Callable[[list[Reading]], None] | None = None,
+) -> Summary:
     summary = Summary()
     deadline = time.monotonic() + timeout_s
     while summary.records < count and time.monotonic() < deadline:
         batch = client.receive(max(0.01, deadline - time.monotonic()))
         for r in batch or []:
             summary.add(r)
+        if batch and keep is not None:
+            keep(list(batch))
     return summary
+
+
+class WrenchLog:
+    """``--log``: the records of a stream as ``/sensor/wrench`` messages of an MCAP log."""
+
+    def __init__(self, path: Path, args: argparse.Namespace, cal: Calibration) -> None:
+        from cellctl.logbook import LogWriter
+        from cellctl.logbook.wrench import WrenchClock
+
+        rate = cal.rdt_rate_hz or DEFAULT_RDT_RATE_HZ
+        sensor = {"host": args.host, "rdt_port": str(args.rdt_port), "serial": cal.serial or "",
+                  "counts_per_force": repr(cal.counts_per_force), "force_unit": cal.force_unit,
+                  "counts_per_torque": repr(cal.counts_per_torque),
+                  "torque_unit": cal.torque_unit, "rdt_rate_hz": repr(rate),
+                  "rdt_rate_from": "netftapi2.xml" if cal.rdt_rate_hz else "assumed",
+                  "mode": "buffered" if args.buffered else "real-time"}  # fmt: skip
+        meta = {"cell": {"command": "sensor stream"}, "sensor": sensor}
+        self.writer = LogWriter(path, metadata=meta, state_names={}, wrench=True)
+        self.clock = WrenchClock(rate)
+        self.anchor_ns: int | None = None  # wall time of the first record's arrival
+
+    def __call__(self, batch: list[Reading]) -> None:
+        now = time.time_ns()
+        if self.anchor_ns is None:
+            self.anchor_ns = now - max(0, time.monotonic_ns() - batch[0].received_ns)
+        rows = self.clock.rows(batch)
+        self.writer.write_wrench(rows, self.clock.log_ns(rows, self.anchor_ns), now)
+
+    def close(self, summary: dict[str, Any], line: str) -> None:
+        level = "error" if summary["first_error"] else "info"
+        self.writer.write_event(level, line, "cellctl sensor")
+        self.writer.write_diagnostics(
+            {k: summary[k] for k in ("records", "rate_hz", "lost", "reordered", "duplicates")}
+        )
+        self.writer.close()
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -171,10 +228,18 @@ def cmd_bias(args: argparse.Namespace) -> int:
 
 
 def cmd_stream(args: argparse.Namespace) -> int:
+    log: WrenchLog | None = None
     with _client(args) as client:
+        if args.log is not None:
+            log = WrenchLog(args.log, args, client.calibration or client.read_calibration())
         client.start(0, buffered=args.buffered)
         t0 = time.monotonic()
-        got = _collect(client, 1 << 62, args.seconds)
+        try:
+            got = _collect(client, 1 << 62, args.seconds, log)
+        except BaseException:
+            if log is not None:  # Ctrl-C or a failure: what was received stays in the log
+                log.writer.close()
+            raise
         elapsed_s = time.monotonic() - t0
         client.stop()
         tracker = client.tracker
@@ -191,16 +256,17 @@ def cmd_stream(args: argparse.Namespace) -> int:
         "status": got.by_status,
         "first_error": got.first_bad,
     }
-    if args.json:
-        print(json.dumps(out))
-    else:
-        extra = f", {tracker.reordered} reordered, {tracker.duplicates} duplicates"
-        if got.errors:
-            extra += f"; {got.errors} records with error status, first {got.first_bad}"
-        print(
-            f"{got.records} records, {rate_hz:.1f} Hz, mean Fx {mean[0]:.3f} Fy {mean[1]:.3f} "
-            f"Fz {mean[2]:.3f} N, {tracker.lost} lost{extra}"
-        )
+    extra = f", {tracker.reordered} reordered, {tracker.duplicates} duplicates"
+    if got.errors:
+        extra += f"; {got.errors} records with error status, first {got.first_bad}"
+    line = (
+        f"{got.records} records, {rate_hz:.1f} Hz, mean Fx {mean[0]:.3f} Fy {mean[1]:.3f} "
+        f"Fz {mean[2]:.3f} N, {tracker.lost} lost{extra}"
+    )
+    if log is not None:
+        log.close(out, line)
+        out["log"] = str(args.log)
+    print(json.dumps(out) if args.json else line)
     if got.records == 0:
         raise SensorError(f"Net F/T {args.host}: no RDT record in {args.seconds:g} s")
     return 1 if got.errors else 0

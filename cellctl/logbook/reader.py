@@ -32,6 +32,7 @@ from cellctl.logbook.schema import (
     sample_message_class,
     valid_records,
 )
+from cellctl.logbook.wrench import WRENCH_DTYPE, WRENCH_TOPIC, decode_wrench
 from cellctl.samples import SAMPLE_DTYPE
 
 _RUN_CHECK = 4096  # records checked at once for a run of fixed-layout samples
@@ -57,6 +58,7 @@ class LogData:
     channel_counts: dict[str, int] = field(default_factory=dict)
     chunks: int = 0
     corrupt_chunks: int = 0  # chunks that failed their size or CRC check (not read)
+    wrench: np.ndarray = field(default_factory=lambda: np.zeros(0, WRENCH_DTYPE))  # Net F/T
 
 
 @dataclass
@@ -220,6 +222,7 @@ def _decode(raw: _Raw) -> LogData:
     )
     events: list[Event] = []
     diagnostics: list[dict[str, Any]] = []
+    wrench: list[np.ndarray] = []
     for cid, rec in others:
         (log_ns,) = struct.unpack_from("<Q", rec, 15)
         payload = rec[31:]
@@ -229,6 +232,8 @@ def _decode(raw: _Raw) -> LogData:
             events.append(Event(log_ns, t_s, level, message, name))
         elif _topic(raw, cid) == "/cell/diagnostics":
             diagnostics.append({"log_time_ns": log_ns, **json.loads(payload)})
+        elif _topic(raw, cid) == WRENCH_TOPIC:
+            wrench.append(decode_wrench(payload))
     events.sort(key=lambda e: e.log_time_ns)
     samples = np.empty(sum(r.size for r in runs), dtype=SAMPLE_DTYPE)
     at = 0
@@ -242,6 +247,7 @@ def _decode(raw: _Raw) -> LogData:
     return LogData(
         samples, events, raw.metadata, names, diagnostics, raw.complete, counts,
         len(raw.chunk_spans) - raw.bad_chunks, raw.bad_chunks,
+        np.concatenate(wrench) if wrench else np.zeros(0, WRENCH_DTYPE),
     )  # fmt: skip
 
 
@@ -297,6 +303,7 @@ def log_info(path: str | os.PathLike[str]) -> dict[str, Any]:
         "lost_samples": lost,
         "gaps": gaps,
         "events": len(log.events),
+        "wrench_records": int(log.wrench.size),
         "metadata": {k: v for k, v in log.metadata.items() if k != "cellctl.clock"},
     }
 

@@ -27,6 +27,7 @@ from cellctl.errors import LogError
 from cellctl.logbook import messages as m
 from cellctl.logbook.mcapio import McapFile, message_record
 from cellctl.logbook.schema import RECORD_BYTES, encode_records
+from cellctl.logbook.wrench import WRENCH_CHANNEL, encode_wrench
 from cellctl.samples import SAMPLE_DTYPE
 
 FORMAT = "cellctl-log 1"
@@ -156,6 +157,7 @@ class LogWriter:
         metadata: Mapping[str, Mapping[str, str]],
         state_names: Mapping[int, str],
         chunk_duration_s: float = 0.25,
+        wrench: bool = False,
     ) -> None:
         if not 0.0 < chunk_duration_s <= 0.25:
             raise ValueError("chunk_duration_s must be in (0, 0.25] s")
@@ -170,7 +172,7 @@ class LogWriter:
         self._chunk_ns = int(chunk_duration_s * 1e9)
         self._file = McapFile(self._stream)
         self._file.start(f"{_package} {FORMAT}")
-        for ch in m.CHANNELS:
+        for ch in (*m.CHANNELS, *((WRENCH_CHANNEL,) if wrench else ())):
             self._file.add_schema(ch.channel_id, ch.schema_name, ch.schema_encoding, ch.schema_data)
             self._file.add_channel(ch.channel_id, ch.channel_id, ch.topic, ch.message_encoding)
         self._file.add_metadata(
@@ -188,6 +190,8 @@ class LogWriter:
         self._span: tuple[int, int] | None = None  # (min, max) log time in the open chunk
         self._seq: dict[int, int] = {}
         self.samples_written = 0
+        self.wrench = wrench  # /sensor/wrench is a channel of this log
+        self.wrench_written = 0
         self._anchor_noted = False
         self.closed = False
 
@@ -308,6 +312,17 @@ class LogWriter:
         log_ns = self.fanout.to_log_ns(t_s)
         self._note_anchor()
         self._add_message(m.DIAGNOSTICS, log_ns, time.time_ns(), m.encode_diagnostics(t_s, values))
+
+    def write_wrench(self, rows: np.ndarray, log_ns: np.ndarray, receive_time_ns: int) -> None:
+        """Net F/T records (rows of ``WRENCH_DTYPE``) on ``/sensor/wrench`` at ``log_ns``."""
+        if not self.wrench:
+            raise ValueError("this log has no /sensor/wrench channel (open it with wrench=True)")
+        for row, t in zip(rows, log_ns.tolist(), strict=True):
+            self._add_message(
+                WRENCH_CHANNEL.channel_id, t, receive_time_ns, encode_wrench(row),
+                seq=int(row["rdt_sequence"]),
+            )  # fmt: skip
+        self.wrench_written += rows.size
 
     def close(self) -> None:
         """Write the last chunk and the summary, then rename ``<path>.partial`` to ``path``."""

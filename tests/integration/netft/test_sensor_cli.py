@@ -10,8 +10,12 @@ import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
+import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
 PORTS = re.compile(r"^netft rdt (127\.0\.0\.1):(\d+) http 127\.0\.0\.1:(\d+)$")
 START_TIMEOUT_S = 30.0
@@ -175,3 +179,27 @@ def test_ctrl_c_ends_the_stream_with_a_stop_request() -> None:
         while box.stream.active and time.monotonic() < deadline:
             time.sleep(0.01)
         assert box.requests[-1] == (0, 0) and not box.stream.active  # stop, then silence
+
+
+@pytest.mark.parametrize("fake", [["--drop", "3,7,8", "--reorder", "11"]], indirect=True)
+def test_stream_log_holds_every_record_for_the_log_tools_and_mcap(
+    fake: Fake, tmp_path: Path
+) -> None:
+    log = tmp_path / "sensor.mcap"
+    run = cellctl("sensor", "stream", *fake.args(), "--seconds", "0.5", "--log", str(log), "--json")
+    assert run.returncode == 0, run.stderr
+    out = json.loads(run.stdout)
+    assert out["lost"] == 3 and out["log"] == str(log)
+    info = cellctl("log", "info", str(log), "--json")
+    assert info.returncode == 0, info.stderr
+    assert json.loads(info.stdout)["channels"]["/sensor/wrench"] == out["records"]
+    replay = cellctl("replay", str(log), "--json")
+    assert replay.returncode == 0, replay.stderr
+    assert json.loads(replay.stdout)["wrench_records"] == out["records"]
+    with log.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()], validate_crcs=True)
+        decoded = [d for _s, _c, _m, d in reader.iter_decoded_messages(topics=["/sensor/wrench"])]
+    assert len(decoded) == out["records"]
+    assert np.mean([d.fz for d in decoded]) == pytest.approx(-9.81, abs=1e-3)
+    seqs = sorted(d.rdt_sequence for d in decoded)
+    assert seqs[-1] - seqs[0] + 1 - len(seqs) == 3  # the three dropped records are the gap
