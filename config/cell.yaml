@@ -8,9 +8,10 @@
 #   port          ADS/TCP port (optional, default 48898)
 #   local_net_id  AMS NetId of this PC (optional; default: its IP address + .1.1); the CX5130
 #                 needs a route to it (TwinCAT: SYSTEM > Routes > Add Route)
-#   servo_lag_s   the drives' velocity lag tau from commissioning (first-order step response) [s]
+#   servo_lag_s   the drives' velocity lag tau from commissioning [s] (`cellctl commission
+#                 servo-lag` measures it and writes it here on confirmation)
 #   stiffness_range_n_per_m  [min, max]: the contact stiffness of the workpieces this cell
-#                 machines (`cellctl stiffness fit` measures one) [N/m]
+#                 machines (`cellctl commission stiffness` or `cellctl stiffness fit` measure one) [N/m]
 #   delay_cycles  the drives' transport delay in PLC cycles (optional, default 1)
 #   preset        the parameter preset `cellctl pass` commits unless --preset names another
 #                 (optional; without it the pass uses the PLC's active block)
