@@ -150,9 +150,10 @@ def run_measurement(
 
     try:
         client.wait_until(finished, timeout_s, f"the end of {request}")
-    except ContractError as exc:
-        _stop_quietly(client, "STOP")
-        raise CommissionError(f"{exc}; STOP requested") from None
+    except ContractError as exc:  # too long: away from the surface if still measuring
+        name = "RETRACT" if client.state() == "COMMISSION" else "STOP"
+        _stop_quietly(client, name)
+        raise CommissionError(f"{exc}; {name} requested") from None
     except KeyboardInterrupt:
         _stop_quietly(client, "RETRACT" if client.state() == "COMMISSION" else "STOP")
         raise

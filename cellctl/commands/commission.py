@@ -27,6 +27,8 @@ from cellctl.stream import SampleStream
 from cellctl.target import Connection, add_target_options, connect
 
 ORDER = 40
+RANGE_BELOW = 0.5  # proposed stiffness range: half the softest slope measured ...
+RANGE_ABOVE = 1.5  # ... to 1.5 times the stiffest [-]
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -66,7 +68,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
             "at each; force over penetration is fitted (k_e, a knee) as `cellctl stiffness fit` "
             "does, and the tool retracts. Every sample goes to the MCAP log. Proposes the "
             "stiffness range of the parameter block; writes stiffness_range_n_per_m into "
-            "cell.yaml when confirmed."
+            "cell.yaml when confirmed (the same range, half the softest to 1.5 times the "
+            "stiffest slope measured)."
         ),
     )
     st.add_argument("--touch-speed", type=float, default=5.0, metavar="MM_PER_S",
@@ -139,9 +142,12 @@ def run_stiffness(args: argparse.Namespace) -> int:
                 return _failed(exc, sink)
         k = report.fit.k_e_n_per_m
         low, high = report.range_n_per_m
-        values = {"stiffness_range_n_per_m": [round(low), round(high)]}
-        proposed = {"fStiffnessMin": float(round(0.5 * low)), "fStiffnessInit": float(round(k)),
-                    "fStiffnessMax": float(round(1.5 * high))}  # fmt: skip
+        # one range for both: the estimator's clip and the stability pre-check of cell.yaml,
+        # with a margin around the slopes this workpiece showed
+        k_min, k_max = float(round(RANGE_BELOW * low)), float(round(RANGE_ABOVE * high))
+        values = {"stiffness_range_n_per_m": [k_min, k_max]}
+        proposed = {"fStiffnessMin": k_min, "fStiffnessInit": float(round(k)),
+                    "fStiffnessMax": k_max}  # fmt: skip
         result: dict[str, Any] = {
             "stiffness_n_per_m": k,
             "stiffness_std_n_per_m": report.fit.k_e_std_n_per_m,

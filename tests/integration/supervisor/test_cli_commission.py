@@ -62,9 +62,13 @@ def test_stiffness_is_logged_and_not_written_without_confirmation(tmp_path: Path
     assert result["stiffness_n_per_m"] == pytest.approx(K_E_N_PER_M, rel=0.02)
     assert len(result["points"]) >= 8
     assert result["cell_config"]["written"] is False  # no --yes, no terminal to ask
-    assert result["cell_config"]["values"]["stiffness_range_n_per_m"][1] == pytest.approx(
-        K_E_N_PER_M, rel=0.02
+    k_min, k_max = result["cell_config"]["values"]["stiffness_range_n_per_m"]
+    assert (k_min, k_max) == (
+        result["proposed"]["fStiffnessMin"],
+        result["proposed"]["fStiffnessMax"],
     )
+    assert k_min == pytest.approx(0.5 * K_E_N_PER_M, rel=0.02)
+    assert k_max == pytest.approx(1.5 * K_E_N_PER_M, rel=0.02)
     assert cell.read_text() == before
     info = cellctl("log", "info", str(log))
     assert info.returncode == 0 and "COMMISSION" in info.stdout, info.stdout
