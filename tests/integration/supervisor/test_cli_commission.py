@@ -1,16 +1,18 @@
-"""``cellctl commission servo-lag | stiffness`` end to end: the simulated cell as a child process
-over ADS, the plant's values recovered, cell.yaml written only when confirmed, the stiffness run
-logged to MCAP (and the log fitted again by ``cellctl stiffness fit``), a refused setup."""
+"""``cellctl commission servo-lag | stiffness`` end to end: ``python -m fakes serve`` (fast-cell,
+the tool 6 mm above the part) as a named target of a cell.yaml, over ADS; the plant's values
+recovered, cell.yaml written only when confirmed, the stiffness run logged to MCAP (and the log
+fitted again by ``cellctl stiffness fit``), a setup beyond the limits refused by the PLC."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.integration.supervisor.conftest import REPO, cellctl
+from tests.integration.supervisor.conftest import REPO, ServedCell, cellctl, serve
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -18,8 +20,10 @@ TAU_S = 0.020  # fast-cell
 K_E_N_PER_M = 19163.0
 
 
-def _configs(tmp_path: Path) -> Path:
-    (tmp_path / "sim.yaml").write_text(
+@pytest.fixture(scope="module")
+def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServedCell]:
+    sim = tmp_path_factory.mktemp("sim") / "sim.yaml"
+    sim.write_text(
         yaml.safe_dump(
             {
                 "plant": "fast-cell",
@@ -29,15 +33,28 @@ def _configs(tmp_path: Path) -> Path:
             }
         )
     )
+    cell = serve(config=sim)
+    try:
+        yield cell
+    finally:
+        cell.stop()
+
+
+def _configs(tmp_path: Path, served: ServedCell) -> Path:
+    """A cell.yaml naming the served cell as a real target ``rig``."""
     cell = tmp_path / "cell.yaml"
-    cell.write_text("# the cells\ntargets:\n  sim:\n    sim: true\n    sim_config: sim.yaml\n")
+    cell.write_text(
+        "# the cells\ntargets:\n  rig:\n"
+        f"    net_id: {served.net_id}\n    host: {served.host}\n    port: {served.port}\n"
+        "    servo_lag_s: 0.06   # a guess\n    stiffness_range_n_per_m: [1000, 100000]\n"
+    )
     return cell
 
 
-def test_servo_lag_is_measured_and_written_with_yes(tmp_path: Path) -> None:
-    cell = _configs(tmp_path)
+def test_servo_lag_is_measured_and_written_with_yes(tmp_path: Path, served: ServedCell) -> None:
+    cell = _configs(tmp_path, served)
     out = cellctl("commission", "servo-lag", "--axis", "z", "--pairs", "2", "--yes", "--json",
-                  "--target", "sim", "--cell-config", str(cell))  # fmt: skip
+                  "--target", "rig", "--cell-config", str(cell))  # fmt: skip
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["tau_s"] == pytest.approx(TAU_S, rel=0.05)
@@ -45,18 +62,20 @@ def test_servo_lag_is_measured_and_written_with_yes(tmp_path: Path) -> None:
     assert result["model"] == "first-order"
     assert result["proposed"] == {"fTauHat": round(result["tau_s"], 4)}
     assert result["cell_config"]["written"] is True
-    target = yaml.safe_load(cell.read_text())["targets"]["sim"]
+    target = yaml.safe_load(cell.read_text())["targets"]["rig"]
     assert target["servo_lag_s"] == pytest.approx(TAU_S, rel=0.05)
     assert target["delay_cycles"] == 1
-    assert cell.read_text().startswith("# the cells\n")  # the file's comments stay
+    assert "# the cells\n" in cell.read_text() and "  # a guess" in cell.read_text()
 
 
-def test_stiffness_is_logged_and_not_written_without_confirmation(tmp_path: Path) -> None:
-    cell = _configs(tmp_path)
+def test_stiffness_is_logged_and_not_written_without_confirmation(
+    tmp_path: Path, served: ServedCell
+) -> None:
+    cell = _configs(tmp_path, served)
     before = cell.read_text()
     log = tmp_path / "stiffness.mcap"
     out = cellctl("commission", "stiffness", "--json", "--log", str(log),
-                  "--target", "sim", "--cell-config", str(cell))  # fmt: skip
+                  "--target", "rig", "--cell-config", str(cell))  # fmt: skip
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["stiffness_n_per_m"] == pytest.approx(K_E_N_PER_M, rel=0.02)
@@ -77,11 +96,13 @@ def test_stiffness_is_logged_and_not_written_without_confirmation(tmp_path: Path
     assert json.loads(fitted.stdout)["k_e_n_per_m"] == pytest.approx(K_E_N_PER_M, rel=0.02)
 
 
-def test_a_setup_beyond_the_limits_is_refused_by_the_plc(tmp_path: Path) -> None:
-    cell = _configs(tmp_path)
+def test_a_setup_beyond_the_limits_is_refused_by_the_plc(
+    tmp_path: Path, served: ServedCell
+) -> None:
+    cell = _configs(tmp_path, served)
     log = str(tmp_path / "x.mcap")
     out = cellctl("commission", "stiffness", "--force-max", "100", "--log", log,
-                  "--target", "sim", "--cell-config", str(cell))  # fmt: skip
+                  "--target", "rig", "--cell-config", str(cell))  # fmt: skip
     assert out.returncode == 1
     assert "COMMISSION_SETUP" in out.stderr and "Traceback" not in out.stderr, out.stderr
     bad = cellctl("commission", "servo-lag", "--step-time", "0", "--target", "sim")
