@@ -35,8 +35,8 @@ def _driver(plant: str, overrides: dict[str, Any], start_height_mm: float) -> Ce
     return CellDriver(Cell.from_config(sim, base_dir=CONFIG_DIR, runtime=take_fresh_runtime()))
 
 
-def _true_drive(drv: CellDriver) -> tuple[float, int, str]:
-    p = drv.cell.config.plant_params.drives[2]  # z
+def _true_drive(drv: CellDriver, axis: str = "z") -> tuple[float, int, str]:
+    p = drv.cell.config.plant_params.drives["xyz".index(axis)]
     return p.tau_s, p.delay_cycles, p.model
 
 
@@ -52,6 +52,7 @@ LAG_CASES = {
         {"drive": {"tau_s": 0.09, "delay_cycles": 3}, "sensor": {"tool_mass_kg": 2.0}},
     ),
     "tau12-accel-limited": ("fast-cell", {"drive": {"tau_s": 0.012, "accel_limit_m_per_s2": 2.0}}),
+    "x-axis-tau30": ("fast-cell", {"axes": {"x": {"tau_s": 0.03}}}),
 }
 
 
@@ -59,9 +60,10 @@ LAG_CASES = {
 def test_servo_lag_recovers_the_drive(case: str) -> None:
     plant, overrides = LAG_CASES[case]
     drv = _driver(plant, overrides, start_height_mm=50.0)
-    tau, delay, model = _true_drive(drv)
+    axis = "x" if case.startswith("x-") else "z"
+    tau, delay, model = _true_drive(drv, axis)
     stream = SampleStream(drv.cell, drv.types)
-    report = commissioning.servo_lag(drv.client, stream, axis="z", setup={"fStepTime": 0.3})
+    report = commissioning.servo_lag(drv.client, stream, axis=axis, setup={"fStepTime": 0.3})
     fit = report.fit.best
     assert fit.tau_s == pytest.approx(tau, rel=TAU_REL), report.fit.text()
     assert fit.delay_cycles == delay, report.fit.text()
