@@ -5,11 +5,12 @@ TEST, TEST_ORDERED, TEST_FINISHED, TEST_FINISHED_NAMED, IS_TEST_FINISHED, RUN an
 RUN_IN_SEQUENCE. A project references it as TcUnit (``<PlaceholderReference Include="TcUnit">``),
 exactly as it references the real library on TwinCAT, so the same suites run on both.
 
-Semantics kept from TcUnit: ``RUN()`` calls the body of every FB_TestSuite instance once per
-cycle; ``TEST('name')`` makes that test current (declaring it on first use); assertions count and
-record failures of the current test until ``TEST_FINISHED()``; after that the test's assertions
-are ignored, so a test may span many cycles. The harness (``run_suites``) drives a loaded runtime
-cycle by cycle until every test has finished or a cycle budget runs out, and reports each test.
+Semantics kept from TcUnit: ``RUN()`` calls the body of every FB_TestSuite instance whose tests
+have not all finished, once per cycle; ``TEST('name')`` makes that test current (declaring it on
+first use); assertions count and record failures of the current test until ``TEST_FINISHED()``;
+after that the test's assertions are ignored, so a test may span many cycles. The harness
+(``run_suites``) drives a loaded runtime cycle by cycle until every test has finished or a cycle
+budget runs out, and reports each test.
 If no task calls ``TcUnit.RUN()`` the harness does it after each cycle.
 """
 
@@ -152,7 +153,9 @@ def _call_suites(rt: Any, st: TcUnitState, only_first_unfinished: bool = False) 
     for suite, obj in st.suites:
         if suite.broken:
             continue
-        if only_first_unfinished and suite.tests and all(t.finished for t in suite.tests.values()):
+        # as TcUnit's runner: a suite whose tests have all finished is not called again, so a
+        # test task that keeps calling RUN() costs next to nothing once the tests are done
+        if suite.tests and all(t.finished for t in suite.tests.values()):
             continue
         st.current, st.current_test = suite, None
         suite.called_this_cycle.clear()

@@ -221,3 +221,23 @@ def test_generic_assert_equals_compares_structs_member_by_member() -> None:
     got = by_id(setup({"Any": body}))
     assert got["PRG_TEST.fbAny::Equal"].passed
     assert not got["PRG_TEST.fbAny::Differ"].passed
+
+
+def test_run_calls_a_suite_only_until_its_tests_have_finished() -> None:
+    """As TcUnit's runner: a test task that keeps calling RUN() runs the finished suites no more."""
+
+    def quick(rt: Any, me: Any, cycle: int) -> None:
+        call("TEST", rt, "Quick")
+        call("TEST_FINISHED", rt)
+
+    def slow(rt: Any, me: Any, cycle: int) -> None:
+        call("TEST", rt, "Slow")
+        if cycle == 3:
+            call("TEST_FINISHED", rt)
+
+    rt = setup({"Quick": quick, "Slow": slow})
+    rt.task_body = lambda: call("RUN", rt)
+    rt.run(10)
+    prg = rt.instances["PRG_TEST"]
+    assert (prg.fbQuick.calls, prg.fbSlow.calls) == (1, 3)
+    assert state_of(rt).all_finished()
