@@ -19,7 +19,7 @@ from typing import Any
 
 from cellctl import commissioning
 from cellctl.cellfile import set_target_fields
-from cellctl.commands.passes import add_log_options, metadata, open_sink
+from cellctl.commands.passes import _sigterm_as_interrupt, add_log_options, metadata, open_sink
 from cellctl.commissioning import CommissionError
 from cellctl.config import DEFAULT_CELL_CONFIG
 from cellctl.errors import UserError
@@ -102,6 +102,7 @@ def _positive(args: argparse.Namespace, *names: str) -> None:
 
 
 def run_servo_lag(args: argparse.Namespace) -> int:
+    _sigterm_as_interrupt()  # a service manager's stop ends it safely, as Ctrl-C
     _positive(args, "step_velocity", "step_time", "pairs")
     setup = {"fStepVelocity": args.step_velocity / 1e3, "fStepTime": args.step_time,
              "nStepPairs": args.pairs}  # fmt: skip
@@ -125,6 +126,7 @@ def run_servo_lag(args: argparse.Namespace) -> int:
 
 
 def run_stiffness(args: argparse.Namespace) -> int:
+    _sigterm_as_interrupt()  # a service manager's stop ends it safely, as Ctrl-C
     _positive(args, "touch_speed", "touch_force", "force_step", "force_max", "dwell", "depth_max")
     setup = {"fTouchSpeed": args.touch_speed / 1e3, "fTouchForce": args.touch_force,
              "fForceStep": args.force_step, "fForceMax": args.force_max,
