@@ -117,13 +117,15 @@ def _build_target(args: argparse.Namespace, project: Path) -> Any:
     --project."""
     from fakes.softplc.runtime import load_project
 
-    runtime = load_project(project)
     if args.project is not None:
         from fakes.serve import RuntimeTarget
 
-        return RuntimeTarget(runtime)
+        return RuntimeTarget(load_project(project))
     from fakes.cell import Cell
+    from fakes.config import load_sim
 
+    # The cell runs the tasks sim.yaml names (not the test task), whichever folder it boots.
+    runtime = load_project(project, tasks=load_sim(args.config).plc_tasks)
     return CellTarget(Cell.from_config(args.config, runtime=runtime))
 
 
@@ -137,15 +139,15 @@ def _reload_target(files_root: Path, old: Any) -> Any:
     from fakes.boot import boot_project
     from fakes.softplc.runtime import load_project
 
-    runtime = load_project(boot_project(files_root))
     if isinstance(old, CellTarget):
         from fakes.cell import Cell
 
         cell = old.cell
+        runtime = load_project(boot_project(files_root), tasks=cell.config.plc_tasks)
         return CellTarget(Cell(runtime, cell.plant, cell.io_map, config=cell.config))
     from fakes.serve import RuntimeTarget
 
-    return RuntimeTarget(runtime)
+    return RuntimeTarget(load_project(boot_project(files_root)))
 
 
 class _CurrentStderr:
