@@ -29,13 +29,16 @@ whole TRAVERSE) and ``completes`` (the pass ends in IDLE after its retract).
 
 Writes one CSV per case to DIR (``t_s, x_m, y_m, z_m, vx_m_per_s, vy_m_per_s, vz_m_per_s, fx_n,
 fy_n, fz_n, fn_true_n, state``, t from START_PASS), prints with --json one JSON array (per case:
-name, log, the metrics, fault, missed targets), the wall time on stderr, and exits 1 if a case
-misses a target, 2 on a bad grid file.
+name, log, the metrics, fault, missed targets), on stderr the wall time, the CPU time of the
+sweep and its workers and the load average (on a shared machine the wall time alone says little),
+and exits 1 if a case misses a target, 2 on a bad grid file.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import sys
 import time
 from collections.abc import Sequence
@@ -70,19 +73,30 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"sweep: no case of {args.grid} starts with {args.only!r}", file=sys.stderr)
             return 2
     t0 = time.perf_counter()
+    cpu0_s = _cpu_s()
     rows = run_grid(cases, args.out, jobs=args.jobs)
     wall_s = time.perf_counter() - t0
+    cpu_s = _cpu_s() - cpu0_s
     missed = [r for r in rows if r["missed"]]
     if args.json:
         print_rows(rows)
     for r in missed:
         print(f"MISSED {r['name']}: {'; '.join(r['missed'])}", file=sys.stderr)
+    load_1, load_5, _ = os.getloadavg()
     print(
         f"sweep: {len(rows)} cases, {len(missed)} missed, wall time {wall_s:.1f} s "
-        f"({args.jobs} jobs)",
+        f"({args.jobs} jobs), CPU time {cpu_s:.1f} s ({cpu_s / len(rows):.2f} s per case), "
+        f"load average {load_1:.1f} (1 min) {load_5:.1f} (5 min) on {os.cpu_count()} CPUs",
         file=sys.stderr,
     )
     return 1 if missed else 0
+
+
+def _cpu_s() -> float:
+    """User + system CPU time of this process and its finished workers [s]."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    workers = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
 
 
 if __name__ == "__main__":

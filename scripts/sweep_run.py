@@ -1,6 +1,8 @@
 """Run the cases of a sweep on the simulated cell, compute their metrics and check their targets.
 
-Each case runs in its own forked child (``map_isolated``) on a cold-start PLC program. The
+The cases run in ``jobs`` forked workers, each case on a cold-start PLC program: a worker's first
+case takes the loaded, unrun program it inherited from the parent, every further case the same
+program after ``Runtime.reset()`` (a cold start in place: no reload, no new process). The
 supervisor side goes through the PLC's ADS symbols (``CellDriver``); a per-cycle hook reads the
 PLC's status (``GVL_Ads.stStatus``: measured position, velocity, compensated force, state) and
 the plant's true normal force, which is what every metric here is computed on. Writes one CSV
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import json
+import multiprocessing
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +32,7 @@ from scripts.cell_driver import (
     PLC_PROJECT,
     CellDriver,
     load_preset,
-    map_isolated,
+    preload_runtime,
     take_fresh_runtime,
 )
 from scripts.sweep_grid import SweepCase, deep_merge
@@ -70,6 +73,19 @@ def _prepare(cases: Sequence[SweepCase]) -> None:
         _IO_MAPS[IO_MAP] = IoMap.from_file(CONFIG_DIR / IO_MAP)
 
 
+_worker_runtime: Any = None  # this worker's runtime, reset before each of its cases
+
+
+def _cold_runtime() -> Any:
+    """This process's runtime in its cold-start state (see the module docstring)."""
+    global _worker_runtime
+    if _worker_runtime is None:
+        _worker_runtime = take_fresh_runtime()
+    else:
+        _worker_runtime.reset()
+    return _worker_runtime
+
+
 def new_case_cell(case: SweepCase) -> Cell:
     """A fresh cell for the case: cold-start PLC, the plant file with the overrides merged in."""
     _prepare([case])
@@ -81,7 +97,7 @@ def new_case_cell(case: SweepCase) -> Cell:
     }
     config = load_sim(sim, base_dir=CONFIG_DIR)
     plant = Plant(config.plant_params)
-    return Cell(take_fresh_runtime(), plant, _IO_MAPS[IO_MAP], config=config)
+    return Cell(_cold_runtime(), plant, _IO_MAPS[IO_MAP], config=config)
 
 
 class _Recorder:
@@ -208,10 +224,16 @@ def _run_one(job: tuple[SweepCase, Path]) -> dict[str, Any]:
 
 
 def run_grid(cases: Sequence[SweepCase], out_dir: Path, jobs: int = 2) -> list[dict[str, Any]]:
-    """Every case on its own cold-start PLC, ``jobs`` at a time, rows in case order."""
+    """Every case on a cold-start PLC, ``jobs`` at a time, rows in case order.
+
+    Exceptions raised in a worker (assertions included) are raised again here.
+    """
     out_dir.mkdir(parents=True, exist_ok=True)
     _prepare(cases)
-    return map_isolated(_run_one, [(c, out_dir) for c in cases], jobs)
+    preload_runtime()
+    ctx = multiprocessing.get_context("fork")
+    with ctx.Pool(max(1, jobs)) as pool:
+        return pool.map(_run_one, [(c, out_dir) for c in cases], chunksize=1)
 
 
 def print_rows(rows: Sequence[dict[str, Any]]) -> None:

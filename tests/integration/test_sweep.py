@@ -112,6 +112,7 @@ cases:
     assert robust["lag_estimate_s"] == pytest.approx(0.040, abs=0.004)
     assert impossible["missed"] and impossible["missed"][0].startswith("peak_force_n")
     assert "MISSED impossible" in captured.err and "wall time" in captured.err
+    assert "CPU time" in captured.err and "load average" in captured.err
     with Path(robust["log"]).open() as fh:
         reader = csv.reader(fh)
         assert tuple(next(reader)) == COLUMNS
@@ -119,3 +120,29 @@ cases:
         assert first[0] == "0.000" and first[-1] == "APPROACH"
         states = {row[-1] for row in reader}
     assert {"APPROACH", "CONTACT"} <= states
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_worker_runs_each_case_on_a_cold_start(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # one worker: the second case runs on the first one's runtime after Runtime.reset(); its
+    # log is byte for byte what the same case gives as a worker's first case (a loaded program)
+    text = """
+defaults: {plant: fast-cell, preset: guarded-fast-cell, duration_s: 0.8}
+cases:
+  - name: first
+    scenario: {surface_offset_mm: 5, stiffness_n_per_m: 3000, seed: 1}
+  - name: second
+    plant_overrides: {drive: {model: second-order, damping_ratio: 0.7}}
+    scenario: {surface_offset_mm: 5, stiffness_n_per_m: 50000, seed: 2}
+"""
+    both, alone = tmp_path / "both", tmp_path / "alone"
+    assert sweep.main([str(_grid(tmp_path, text)), "--out", str(both), "--jobs", "1"]) == 0
+    only = ["--only", "second", "--jobs", "1"]
+    assert sweep.main([str(_grid(tmp_path, text)), "--out", str(alone), *only]) == 0
+    capsys.readouterr()
+    second = (both / "second.csv").read_bytes()
+    assert second == (alone / "second.csv").read_bytes()
+    assert b"CONTACT" in second  # the case reached the surface within its 0.8 s
