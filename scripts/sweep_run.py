@@ -52,6 +52,7 @@ COLUMNS = (
     "state",
 )
 MAXIMA = ("peak_force_n", "contact_time_s", "settle_after_contact_s", "liftoffs", "traverse_band_n")
+_LAG2 = "MAIN.fbSequencer.fbControl.fLag2Estimate"
 _STATUS = ("fPosX", "fPosY", "fPosZ", "fVelX", "fVelY", "fVelZ", "fFx", "fFy", "fFz")
 
 
@@ -164,6 +165,8 @@ def run_case(case: SweepCase, out_dir: Path) -> dict[str, Any]:
         "traverse_band_n": _rounded(band, 4),
         "completed": bool(traverse) and states[-1] == "IDLE" and fault == "NONE",
         "lag_estimate_s": _rounded(float(drv.read("GVL_Ads.stStatus.fTauEstimate")), 5),
+        # the second-order term of the identified loop, 1/w^2 (0: first order)
+        "lag2_estimate_s2": _rounded(float(cell.runtime.read(_LAG2)), 9),
     }
     row["missed"] = check_targets(row, case.targets)
     return row

@@ -110,6 +110,7 @@ cases:
     assert robust["peak_force_n"] <= 12.5
     # the PLC identified the 40 ms lag during the approach (fTauHat is 20 ms)
     assert robust["lag_estimate_s"] == pytest.approx(0.040, abs=0.004)
+    assert 0.0 <= robust["lag2_estimate_s2"] < 0.01 * 0.040**2  # a first-order drive
     assert impossible["missed"] and impossible["missed"][0].startswith("peak_force_n")
     assert "MISSED impossible" in captured.err and "wall time" in captured.err
     assert "CPU time" in captured.err and "load average" in captured.err
