@@ -1,7 +1,7 @@
 # GUARDED on the fast cell (servo lag 20 ms): DS to a guard surface 5 mm above the expected one,
 # creep at delta below it, then the stiffness-normalised admittance with the online k_hat.
-# The servo-lag feedforward (fLagFeedforward) inverts the drive's first-order lag on the normal
-# command; without it the contact speed that keeps the peak under 11.5 N (~18 mm/s) makes the
+# The servo-lag feedforward (fLagFeedforward) inverts the drive's velocity loop on the normal
+# command, as the PLC identifies it during the approach (first or second order); without it the contact speed that keeps the peak under 11.5 N (~18 mm/s) makes the
 # -5 mm surface take 1.13 s to reach. fTm 5 ms (not 2 ms): the feedforward differentiates the
 # admittance output, and 5 ms keeps its noise at ~5 mm/s on a 1000 N/m surface.
 name: GUARDED-fast-cell
