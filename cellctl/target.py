@@ -198,6 +198,15 @@ def _read_line(stream: IO[str], timeout_s: float) -> str | None:
 
 
 # ---- connecting ----------------------------------------------------------------------------------
+def resolve_started(args: argparse.Namespace, stack: contextlib.ExitStack) -> Target:
+    """Resolve the target; a simulated one is started now and stopped when ``stack`` closes."""
+    target = resolve(args)
+    if target.sim:
+        sim = stack.enter_context(SimulatedCell(target.sim_config, target.sim_speed))
+        target.address = sim.address
+    return target
+
+
 @dataclass
 class Connection:
     """An open session to the cell's PLC and the contract client over it."""
@@ -211,11 +220,8 @@ class Connection:
 @contextlib.contextmanager
 def connect(args: argparse.Namespace) -> Iterator[Connection]:
     """Resolve, start the simulated cell if needed, open the session, check the version."""
-    target = resolve(args)
     with contextlib.ExitStack() as stack:
-        if target.sim:
-            sim = stack.enter_context(SimulatedCell(target.sim_config, target.sim_speed))
-            target.address = sim.address
+        target = resolve_started(args, stack)
         assert target.address is not None
         try:
             session = stack.enter_context(

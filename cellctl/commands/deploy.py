@@ -17,7 +17,7 @@ from cellctl.bootproject import BootProjectError
 from cellctl.bootsource import load_source
 from cellctl.declarations import plc_version
 from cellctl.deploy import Deployment
-from cellctl.target import SimulatedCell, add_target_options, resolve
+from cellctl.target import add_target_options, resolve_started
 
 ORDER = 90
 DEFAULT_ROLLBACK_DIR = Path("out") / "rollback"
@@ -63,11 +63,8 @@ def run_deploy(args: argparse.Namespace) -> int:
         raise BootProjectError(str(exc)) from None
     if args.restart_timeout <= 0:
         raise BootProjectError("--restart-timeout must be positive")
-    target = resolve(args)
     with contextlib.ExitStack() as stack:
-        if target.sim:
-            sim = stack.enter_context(SimulatedCell(target.sim_config, target.sim_speed))
-            target.address = sim.address
+        target = resolve_started(args, stack)
         assert target.address is not None
         deployment = Deployment(
             target.address,
