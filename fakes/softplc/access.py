@@ -6,6 +6,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
+from operator import attrgetter
 from typing import Any
 
 from fakes.softplc.f32 import round_f32
@@ -73,6 +74,26 @@ def _plain(v: Any) -> Any:
     return v if isinstance(v, (bool, int, float, str)) or v is None else repr(v)
 
 
+_PLAIN_TYPES = frozenset((bool, int, float, str, type(None)))
+
+
+def _flat_snapshot(names: list[str]) -> Snapshot:
+    """``snapshot`` of a struct of scalars (a sample record read every cycle): the members in
+    one C-level pass, ``_plain`` only when one of them is not a plain value."""
+    get = attrgetter(*names) if len(names) > 1 else (lambda v: (getattr(v, names[0]),))
+    plain_type = _PLAIN_TYPES.__contains__
+
+    def fn(v: Any) -> Any:
+        if v is None:
+            return None
+        values = get(v)
+        if all(map(plain_type, map(type, values))):
+            return dict(zip(names, values, strict=True))
+        return dict(zip(names, map(_plain, values), strict=True))
+
+    return fn
+
+
 def snapshot_fn(t: Any, model: ProgramModel, cache: dict[int, Snapshot]) -> Snapshot:
     """``snapshot`` for values of type ``t`` compiled once (the type's members are resolved
     here, not per call); ``cache`` keeps one function per type object of the model."""
@@ -90,11 +111,14 @@ def snapshot_fn(t: Any, model: ProgramModel, cache: dict[int, Snapshot]) -> Snap
 
     elif isinstance(t, (StructType, PouType)):
         parts = [(m.name, snapshot_fn(m.type, model, cache)) for m in _members(t, model)]
+        if parts and all(part is _plain for _, part in parts):
+            fn = _flat_snapshot([name for name, _ in parts])
+        else:
 
-        def fn(v: Any) -> Any:
-            if v is None:
-                return None
-            return {name: part(getattr(v, name)) for name, part in parts}
+            def fn(v: Any) -> Any:
+                if v is None:
+                    return None
+                return {name: part(getattr(v, name)) for name, part in parts}
 
     else:
         fn = _plain
@@ -225,18 +249,57 @@ def locate(model: ProgramModel, path: str, roots: Roots | None = None) -> Locate
     return Located(root_name, top, tuple(steps), t)
 
 
+_LAST_SUBSCRIPT = re.compile(r"(.*[^\s\]]\s*(?:\[[^\]]*\]\s*)*)\[([^\]]*)\]\s*")
+
+
+def _flat_index(sub: str, at: ArrayType) -> int | None:
+    """The row-major flat index of ``[sub]`` in ``at``, or None when it is not a valid index
+    (``locate`` then says what is wrong)."""
+    try:
+        idx = [int(x) for x in sub.split(",")]
+    except ValueError:
+        return None
+    if len(idx) != len(at.dims):
+        return None
+    flat = 0
+    for i, (lo, hi) in zip(idx, at.dims, strict=True):
+        if not lo <= i <= hi:
+            return None
+        flat = flat * (hi - lo + 1) + (i - lo)
+    return flat
+
+
 class Accessors:
     def __init__(self, model: ProgramModel, instances: dict[str, Any]) -> None:
         self.model = model
         self.instances = instances
         self.cache: dict[str, tuple[Getter, Setter, Any]] = {}
         self.roots = roots_of(model)
+        self._arrays: dict[str, Located] = {}  # array paths whose elements were resolved
+
+    def _locate(self, path: str) -> Located:
+        """``locate``, with the array's part done once for all its elements: a reader walking
+        a ring buffer element by element names a new path every cycle."""
+        m = _LAST_SUBSCRIPT.fullmatch(path)
+        if m is not None:
+            base = self._arrays.get(m.group(1))
+            if base is None:
+                base = locate(self.model, m.group(1), self.roots)
+                self._arrays[m.group(1)] = base
+            at = unalias(base.type)
+            flat = _flat_index(m.group(2), at) if isinstance(at, ArrayType) else None
+            if flat is not None:
+                return Located(base.root, base.decl, (*base.steps, ("idx", flat)), at.element)
+        return locate(self.model, path, self.roots)  # also every error, worded as locate says
 
     def resolve(self, path: str) -> tuple[Getter, Setter, Any]:
         hit = self.cache.get(path)
         if hit is not None:
             return hit
-        where = locate(self.model, path, self.roots)
+        try:
+            where = self._locate(path)
+        except KeyError:
+            where = locate(self.model, path, self.roots)  # the error as the whole path has it
         getter, setter = _compile_steps(
             self.instances[where.root], list(where.steps), where.type, path, self.model
         )

@@ -84,6 +84,29 @@ def test_write_checks_types_and_ranges(rt) -> None:  # type: ignore[no-untyped-d
     assert rt.read("MAIN.stPoint") == {"fX": 2.0, "fZ": 0.0, "aTags": [5, 6]}
 
 
+def test_element_paths_resolve_as_the_whole_path_does(rt) -> None:  # type: ignore[no-untyped-def]
+    # elements of one array share the array's resolution (a ring read element by element);
+    # each one still lands where locate() says and fails with locate()'s words
+    from fakes.softplc.access import locate
+
+    for path in ("MAIN.aBuf[-1]", "MAIN.aBuf[2]", "MAIN.aM[1,0]", "MAIN.stPoint.aTags[1]"):
+        rt.write(path, 7)
+        acc = rt._acc
+        assert acc._locate(path) == locate(rt.model, path, acc.roots)
+        assert rt.read(path) == 7
+    assert rt.read("MAIN.aM") == [0, 0, 0, 7, 0, 0]
+    bad_paths = {
+        "MAIN.aBuf[9]": r"index 9 outside -2\.\.2",
+        "MAIN.aM[1]": "needs 2 index",
+        "MAIN.aBuf[x]": "must be integers",
+        "MAIN.nCount[1]": "non-array",
+        "MAIN.aNope[1]": "no member aNope",
+    }
+    for bad, words in bad_paths.items():
+        with pytest.raises(KeyError, match=words):
+            rt.read(bad)
+
+
 def test_accessor_closures_track_the_live_value(rt) -> None:  # type: ignore[no-untyped-def]
     get, set_ = rt.accessor("GVL_IO.nIn")
     get_out, _ = rt.accessor("GVL_IO.nOut")
