@@ -14,6 +14,7 @@ import pickle
 import re
 import threading
 import xml.etree.ElementTree as ET
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,7 @@ import blark.transform as tf
 
 from fakes.softplc.errors import PlcLoadError
 from fakes.softplc.model import SourceLocation, TaskConfig
+from fakes.softplc.parser import get_parser
 
 _MSBUILD_NS = "{http://schemas.microsoft.com/developer/msbuild/2003}"
 _OBJECT_SUFFIXES = {".tcpou", ".tcdut", ".tcgvl", ".tcio"}
@@ -189,17 +191,35 @@ def _cached(name: str, data: bytes, kind: str, parse: Any) -> list[SourceUnit]:
     return units  # type: ignore[no-any-return]
 
 
-def _pool_parse(path: str) -> bytes | None:
-    """Worker: parse one file into the disk cache (units or its syntax error); None when the
-    cache is off or the file cannot be read (the parent then parses it itself)."""
-    p = Path(path)
+LibraryText = tuple[str, str, str | None]  # (ST text, file name, library), as parse_st_text takes
+
+
+def _pool_parse(task: tuple[Any, ...]) -> bytes | None:
+    """Worker: parse one object file ``("file", path)`` or library text ``("text", text, file,
+    library)`` into the disk cache (units or its syntax error); with the cache off, the units
+    come back through the pipe; None when it cannot be read (the parent then parses it itself)."""
+    parse: Callable[[], list[SourceUnit]]
+    if task[0] == "file":
+        p = Path(task[1])
+        name, kind = p.name, "object"
+
+        def parse() -> list[SourceUnit]:
+            return _parse_object_file(p)
+    else:
+        _, text, file, library = task
+        name, kind = f"{file}|{library}", "text"
+
+        def parse() -> list[SourceUnit]:
+            return _parse_st_text(text, file, library)
+
     if _disk_cache_dir() is None:  # no disk cache: hand the units back through the pipe
         try:
-            return pickle.dumps(_parse_object_file(p), protocol=pickle.HIGHEST_PROTOCOL)
+            return pickle.dumps(parse(), protocol=pickle.HIGHEST_PROTOCOL)
         except Exception:
             return None
     try:
-        _cached(p.name, p.read_bytes(), "object", lambda: _parse_object_file(p))
+        data = Path(task[1]).read_bytes() if kind == "object" else task[1].encode()
+        _cached(name, data, kind, parse)
     except PlcLoadError:
         return b"error"
     except Exception:
@@ -207,33 +227,51 @@ def _pool_parse(path: str) -> bytes | None:
     return b"ok"
 
 
-def _prefetch(paths: list[Path]) -> None:
-    """Parse the files missing from both caches in parallel (blark needs seconds per large POU).
-    Only from a single-threaded process: forking one that runs threads is not safe."""
-    todo = []
+def _on_disk(name: str, data: bytes, kind: str) -> bool:
+    cache = _disk_cache_dir()
+    return cache is not None and (cache / f"{_disk_key(name, data, kind)}.pickle").is_file()
+
+
+def _prefetch(paths: list[Path], texts: Sequence[LibraryText] = ()) -> None:
+    """Parse the files and library texts missing from both caches in parallel, the largest
+    first so that no worker is left with a big one at the end (blark needs seconds per large
+    POU). Only from a single-threaded process: forking one that runs threads is not safe."""
+    todo: list[tuple[int, tuple[Any, ...]]] = []
     for p in paths:
         st = p.stat()
         if (str(p.resolve()), st.st_size, st.st_mtime_ns) in _FILE_CACHE:
             continue
-        cache = _disk_cache_dir()
-        if cache is not None and (cache / f"{_disk_key(p.name, p.read_bytes(), 'object')}.pickle"
-                                  ).is_file():  # fmt: skip
+        if _on_disk(p.name, p.read_bytes(), "object"):
             continue
-        todo.append(p)
-    workers = min(os.cpu_count() or 1, len(todo))
-    if workers < 2 or len(todo) < 3 or threading.active_count() > 1:
+        todo.append((st.st_size, ("file", str(p))))
+    for text, file, library in texts:
+        if (text, file, library) in _TEXT_CACHE or _on_disk(
+            f"{file}|{library}", text.encode(), "text"
+        ):
+            continue
+        todo.append((len(text.encode()), ("text", text, file, library)))
+    todo.sort(key=lambda t: -t[0])
+    tasks = [t for _, t in todo]
+    workers = min(os.cpu_count() or 1, len(tasks))
+    if workers < 2 or len(tasks) < 3 or threading.active_count() > 1:
         return
     try:
         ctx = multiprocessing.get_context("fork")
     except ValueError:
         return
     with ctx.Pool(workers) as pool:  # the workers leave their results in the disk cache
-        results = pool.map(_pool_parse, [str(p) for p in todo], chunksize=1)
-    for p, blob in zip(todo, results, strict=True):
+        results = pool.map(_pool_parse, tasks, chunksize=1)
+    for task, blob in zip(tasks, results, strict=True):
         if blob in (None, b"ok", b"error"):
             continue
-        st = p.stat()
-        _FILE_CACHE[(str(p.resolve()), st.st_size, st.st_mtime_ns)] = pickle.loads(blob)
+        assert blob is not None
+        if task[0] == "file":
+            st = Path(task[1]).stat()
+            _FILE_CACHE[(str(Path(task[1]).resolve()), st.st_size, st.st_mtime_ns)] = pickle.loads(
+                blob
+            )
+        else:
+            _TEXT_CACHE[(task[1], task[2], task[3])] = pickle.loads(blob)
 
 
 def parse_object_file(path: Path) -> list[SourceUnit]:
@@ -260,7 +298,7 @@ def _parse_object_file(path: Path) -> list[SourceUnit]:
     units: dict[str, SourceUnit] = {}
     props: dict[tuple[str, str], PropertyUnit] = {}
     try:
-        results = list(bparse.parse(path, preprocessors=_PREPROCESSORS))
+        results = list(bparse.parse(path, preprocessors=_PREPROCESSORS, parser=get_parser()))
     except Exception as exc:  # blark raises for XML it cannot read
         raise PlcLoadError(
             SourceLocation(file, 0), f"cannot read TwinCAT object: {exc}", "check the XML"
@@ -340,7 +378,7 @@ def parse_st_text(text: str, file: str, library: str | None = None) -> list[Sour
 
 
 def _parse_st_text(text: str, file: str, library: str | None) -> list[SourceUnit]:
-    res = bparse.parse_source_code(text, fn=file, preprocessors=_PREPROCESSORS)
+    res = bparse.parse_source_code(text, fn=file, preprocessors=_PREPROCESSORS, parser=get_parser())
     if res.exception is not None:
         raise _syntax_error(res, file)
     code = res.transform()
@@ -422,8 +460,12 @@ def parse_task_file(path: Path) -> TaskConfig:
     )
 
 
-def load_project_sources(path: str | Path) -> ProjectSources:
-    """Read the .plcproj and parse every object it lists."""
+def load_project_sources(
+    path: str | Path, library_texts: Callable[[list[str]], list[LibraryText]] | None = None
+) -> ProjectSources:
+    """Read the .plcproj and parse every object it lists. ``library_texts`` maps the library
+    references to the ST texts the caller will parse (``parse_st_text``): they are parsed in
+    the same parallel pass as the objects."""
     proj = Path(path)
     if not proj.is_file():
         raise PlcLoadError(SourceLocation(str(proj), 0), "project file not found", "")
@@ -448,13 +490,6 @@ def load_project_sources(path: str | Path) -> ProjectSources:
                 "add the file or remove the item from the .plcproj",
             )
         items.append(full)
-    _prefetch([f for f in items if f.suffix.lower() in _OBJECT_SUFFIXES])
-    for full in items:
-        suffix = full.suffix.lower()
-        if suffix in _OBJECT_SUFFIXES:
-            units.extend(parse_object_file(full))
-        elif suffix == ".tctto":
-            tasks.append(parse_task_file(full))
     libs = [
         (el.get("Include") or "").strip()
         for el in root.iter(f"{ns}PlaceholderReference")
@@ -465,4 +500,14 @@ def load_project_sources(path: str | Path) -> ProjectSources:
         for el in root.iter(f"{ns}LibraryReference")
         if el.get("Include")
     ]
+    _prefetch(
+        [f for f in items if f.suffix.lower() in _OBJECT_SUFFIXES],
+        library_texts(libs) if library_texts is not None else [],
+    )
+    for full in items:
+        suffix = full.suffix.lower()
+        if suffix in _OBJECT_SUFFIXES:
+            units.extend(parse_object_file(full))
+        elif suffix == ".tctto":
+            tasks.append(parse_task_file(full))
     return ProjectSources(name=name, path=proj, units=units, tasks=tasks, library_refs=libs)

@@ -14,7 +14,12 @@ from fakes.softplc.compiler import ProjectCompiler
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
 from fakes.softplc.library import Library, resolve_library
 from fakes.softplc.model import PouKind, ProgramModel, SourceLocation, TaskConfig
-from fakes.softplc.project import SourceUnit, load_project_sources, parse_st_text
+from fakes.softplc.project import (
+    LibraryText,
+    SourceUnit,
+    load_project_sources,
+    parse_st_text,
+)
 
 
 class Runtime:
@@ -148,9 +153,11 @@ def _gcd_all(values: list[int]) -> int:
     return g
 
 
-def load_project(path: str | Path, libraries: list[Library] | None = None) -> Runtime:
-    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError."""
-    src = load_project_sources(path)
+def _resolve_libraries(
+    refs: list[str], libraries: list[Library] | None
+) -> tuple[dict[str, Library], list[str]]:
+    """The libraries by lower-case name (the built-in ones, those given, those registered for
+    the references) and the references no library answers."""
     libs: dict[str, Library] = {}
     explicit = {lib.name.lower(): lib for lib in libraries or []}
     for lib in libraries or []:
@@ -159,7 +166,7 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
     for base in stdlibs.builtin_libraries():
         libs[base.name.lower()] = base
     missing: list[str] = []
-    for ref in src.library_refs:
+    for ref in refs:
         key = ref.lower()
         if key in libs:
             continue
@@ -175,6 +182,20 @@ def load_project(path: str | Path, libraries: list[Library] | None = None) -> Ru
             libs[key] = found
     for lib in libraries or []:
         libs.setdefault(lib.name.lower(), lib)
+    return libs, missing
+
+
+def load_project(path: str | Path, libraries: list[Library] | None = None) -> Runtime:
+    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError."""
+    resolved: list[tuple[dict[str, Library], list[str]]] = []
+
+    def library_texts(refs: list[str]) -> list[LibraryText]:
+        resolved.append(_resolve_libraries(refs, libraries))
+        libs = {id(v): v for v in resolved[-1][0].values()}.values()
+        return [(text, file, lib.name) for lib in libs for file, text in lib.sources]
+
+    src = load_project_sources(path, library_texts)
+    libs, missing = resolved[-1] if resolved else _resolve_libraries(src.library_refs, libraries)
     units = list(src.units)
     for lib in {id(v): v for v in libs.values()}.values():
         for file, text in lib.sources:
