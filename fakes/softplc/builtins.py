@@ -287,6 +287,39 @@ def _replace(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     return Ex(f"_replace({a})", StringType(255))
 
 
+# Tc2_Standard's WSTRING functions: the STRING functions' behaviour on WSTRING(255) values
+# (the same parameters); a STRING variable needs STRING_TO_WSTRING first, as in TwinCAT
+_WIDE_STRING_ARGS = {"WLEN": 1, "WLEFT": 1, "WRIGHT": 1, "WMID": 1, "WCONCAT": 2, "WINSERT": 2,
+                     "WDELETE": 1, "WREPLACE": 2, "WFIND": 2}  # fmt: skip
+
+
+def _wide(name: str) -> Handler:
+    narrow = name[1:]
+
+    def h(g: ExprGen, args: list[Ex], node: Any) -> Ex:
+        for a in args[: _WIDE_STRING_ARGS[name]]:
+            t = unalias(a.type)
+            if not is_string(t):
+                raise g.err(node, f"{name} needs WSTRING arguments", "")
+            if not t.wide and a.const is NOCONST:
+                raise g.err(node, f"{name} of a STRING", f"use {narrow} or STRING_TO_WSTRING")
+        if narrow in ("LEFT", "RIGHT"):  # the narrow handler picks its helper by the name
+            _nargs(g, args, 2, node, name)
+            fn = "_left" if narrow == "LEFT" else "_right"
+            ex = Ex(f"{fn}({args[0].code}, {args[1].code})", args[0].type)
+        else:
+            if name == "WCONCAT" and len(args) != 2:
+                raise g.err(node, f"WCONCAT takes 2 argument(s), got {len(args)}", "")
+            ex = BUILTINS[narrow](g, args, node)
+        if is_string(ex.type):
+            keeps = narrow in ("LEFT", "RIGHT", "MID", "DELETE")  # at most the argument's length
+            length = unalias(ex.type).length if keeps else 255
+            ex = Ex(ex.code, StringType(length, wide=True))
+        return ex
+
+    return h
+
+
 @builtin("SIZEOF")
 def _sizeof(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 1, node, "SIZEOF")
@@ -548,3 +581,7 @@ def _kind_tag(t: Any) -> str:
     if isinstance(t, ArrayType):
         return "ARRAY"
     return "INT"
+
+
+for _n in _WIDE_STRING_ARGS:
+    BUILTINS[_n] = _wide(_n)

@@ -43,6 +43,9 @@ STD_PARAMS: dict[str, tuple[str, ...]] = {
     **{f: ("IN", "N") for f in ("SHL", "SHR", "ROL", "ROR")},
     **{f: ("IN",) for f in (*_ONE_INPUT, "TRUNC", "TRUNC_INT", "MOVE")},
 }
+# Tc2_Standard's WSTRING functions take the parameters of their STRING functions
+_W_FUNCTIONS = ("LEN", "LEFT", "RIGHT", "MID", "CONCAT", "INSERT", "DELETE", "REPLACE", "FIND")
+STD_PARAMS.update({f"W{f}": STD_PARAMS[f] for f in _W_FUNCTIONS})
 
 
 class Calls:
