@@ -292,6 +292,28 @@ class Accessors:
                 return Located(base.root, base.decl, (*base.steps, ("idx", flat)), at.element)
         return locate(self.model, path, self.roots)  # also every error, worded as locate says
 
+    def value(self, path: str) -> tuple[Any, Any]:
+        """(live value, type) at ``path``; an array element is taken from its array, without
+        compiling (and keeping) accessors for each element a ring reader walks through."""
+        hit = self.cache.get(path)
+        if hit is not None:
+            return hit[0](), hit[2]
+        m = _LAST_SUBSCRIPT.fullmatch(path)
+        if m is not None:
+            base = self.cache.get(m.group(1))
+            if base is None:
+                try:
+                    base = self.resolve(m.group(1))
+                except KeyError:  # the whole path's resolution below says what is wrong
+                    base = None
+            at = unalias(base[2]) if base is not None else None
+            if base is not None and isinstance(at, ArrayType):
+                flat = _flat_index(m.group(2), at)
+                if flat is not None:
+                    return base[0]()[flat], at.element
+        getter, _setter, t = self.resolve(path)
+        return getter(), t
+
     def resolve(self, path: str) -> tuple[Getter, Setter, Any]:
         hit = self.cache.get(path)
         if hit is not None:

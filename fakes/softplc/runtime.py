@@ -115,8 +115,8 @@ class Runtime:
     def read(self, name: str) -> Any:
         """The value at a full path (``GVL.var``, ``MAIN.fb.out``, ``MAIN.aBuf[-2]``); structs and
         FB instances as dicts, arrays as lists (copies)."""
-        getter, _setter, t = self._acc.resolve(name)
-        return snapshot_fn(t, self.model, self._snapshots)(getter())
+        value, t = self._acc.value(name)
+        return snapshot_fn(t, self.model, self._snapshots)(value)
 
     def write(self, name: str, value: Any) -> None:
         """Store ``value`` (checked against the declared type) at a full path."""

@@ -95,6 +95,9 @@ def test_element_paths_resolve_as_the_whole_path_does(rt) -> None:  # type: igno
         assert acc._locate(path) == locate(rt.model, path, acc.roots)
         assert rt.read(path) == 7
     assert rt.read("MAIN.aM") == [0, 0, 0, 7, 0, 0]
+    rt.instances["MAIN"].aBuf[4] = 9
+    assert rt.read("MAIN.aBuf[2]") == 9 and rt.read(" MAIN.aBuf [ 1 ] ") == 0
+    assert rt.read("MAIN.aM[0, 2]") == 0 and "MAIN.aM[0, 2]" not in rt._acc.cache
     bad_paths = {
         "MAIN.aBuf[9]": r"index 9 outside -2\.\.2",
         "MAIN.aM[1]": "needs 2 index",
