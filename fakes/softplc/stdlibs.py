@@ -1,6 +1,6 @@
 """The libraries the soft PLC provides: Tc2_Standard, Tc2_System (every project gets them),
-Tc2_Utilities' common string/number/time functions, Tc2_MC2's axis types with MC_Power and
-MC_Reset, Tc2_EtherCAT's DC-time functions and
+Tc2_Utilities' common string/number/time functions, Tc2_MC2's axis types with MC_Power,
+MC_Reset and the simple motion blocks on a simulated axis, Tc2_EtherCAT's DC-time functions and
 Tc3_Module's result codes (ST text in ``lib/``, Python bodies here). No I/O: the clock they read
 is the runtime's simulated time, and ADSLOGSTR's messages stay in the runtime's library state."""
 
@@ -137,5 +137,10 @@ def _ethercat() -> Library:
 
 register_library(_ethercat, name="Tc2_EtherCAT")
 register_library(_utilities, name="Tc2_Utilities")
-register_library(Library("Tc2_MC2", sources=[("tc2_mc2.st", _lib_text("tc2_mc2.st"))]))
+register_library(
+    Library(
+        "Tc2_MC2",
+        sources=[(f, _lib_text(f)) for f in ("tc2_mc2.st", "tc2_mc2_motion.st")],
+    )
+)
 register_library(Library("Tc3_Module", sources=[("tc3_module.st", _lib_text("tc3_module.st"))]))

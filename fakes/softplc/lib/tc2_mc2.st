@@ -1,7 +1,8 @@
-(* Tc2_MC2: the axis types and the two administrative function blocks whose behaviour needs no
-   NC (MC_Power, MC_Reset), as Beckhoff documents them. The soft PLC has no NC axes: AXIS_REF's
-   NcToPlc is whatever the test or I/O map writes; the motion FBs (MC_MoveAbsolute, ...) are not
-   provided, and a project that uses them fails to load naming Tc2_MC2. *)
+(* Tc2_MC2: the axis types, the administrative function blocks whose behaviour needs no NC
+   (MC_Power, MC_Reset), as Beckhoff documents them, and (tc2_mc2_motion.st) the simple motion
+   blocks on a simulated axis. The soft PLC has no NC: without motion blocks, AXIS_REF's NcToPlc
+   is whatever the test or I/O map writes; a motion block makes the axis follow its own set point
+   generator (the Sim* methods below, not part of Beckhoff's AXIS_REF). *)
 
 TYPE MC_Direction :
 (
@@ -87,7 +88,107 @@ VAR_OUTPUT
     NcToPlc AT %I* : NCTOPLC_AXIS_REF;
     Status : ST_AxisStatus;
 END_VAR
+VAR
+    nSimJob : UDINT; (* the motion command in control of the axis, 0: none *)
+    nSimJobs : UDINT; (* motion commands started so far *)
+    bSimLocked : BOOL; (* MC_Stop holds the axis until its Execute falls or MC_Reset *)
+END_VAR
 END_FUNCTION_BLOCK
+
+(* A motion command takes the axis over (the one before is aborted): its job number. *)
+METHOD SimStart : UDINT
+VAR_INPUT
+    bLock : BOOL;
+END_VAR
+nSimJobs := nSimJobs + 1;
+nSimJob := nSimJobs;
+bSimLocked := bSimLocked OR bLock;
+SimStart := nSimJob;
+END_METHOD
+
+METHOD SimOwner : UDINT
+SimOwner := nSimJob;
+END_METHOD
+
+METHOD SimLocked : BOOL
+SimLocked := bSimLocked;
+END_METHOD
+
+(* The command nJob ends (done, aborted or failed); bUnlock also ends an MC_Stop's lock. *)
+METHOD SimRelease
+VAR_INPUT
+    nJob : UDINT;
+    bUnlock : BOOL;
+END_VAR
+IF nSimJob = nJob THEN
+    nSimJob := 0;
+END_IF
+IF bUnlock THEN
+    bSimLocked := FALSE;
+END_IF
+END_METHOD
+
+(* One task cycle of the simulated NC's set point generator. The set velocity moves towards
+   fVelocity (signed), faster by at most fAccel and slower by at most fDecel per second (0: at
+   once, there is no axis configuration to take defaults from); with bPosition it is also held
+   to what still stops at fTarget with fDecel, and the axis stops exactly there when the target
+   is within this cycle's travel. The axis follows its set point exactly (ActPos = SetPos).
+   TRUE when the move is finished: at rest at fTarget, or at fVelocity. *)
+METHOD SimStep : BOOL
+VAR_INPUT
+    bPosition : BOOL;
+    fTarget : LREAL;
+    fVelocity : LREAL;
+    fAccel : LREAL;
+    fDecel : LREAL;
+END_VAR
+VAR
+    fDt : LREAL;
+    fV : LREAL;
+    fWant : LREAL;
+    fRest : LREAL;
+    fStep : LREAL;
+END_VAR
+fDt := UDINT_TO_LREAL(TwinCAT_SystemInfoVarList._TaskInfo[GETCURTASKINDEXEX()].CycleTime) * 1.0E-7;
+fV := NcToPlc.SetVelo;
+fWant := fVelocity;
+IF bPosition THEN
+    fRest := fTarget - NcToPlc.SetPos;
+    IF fDecel > 0.0 THEN
+        fWant := MIN(ABS(fVelocity), SQRT(2.0 * fDecel * ABS(fRest)));
+    ELSE
+        fWant := ABS(fVelocity);
+    END_IF
+    IF fRest < 0.0 THEN
+        fWant := -fWant;
+    END_IF
+END_IF
+IF ABS(fWant) > ABS(fV) AND fWant * fV >= 0.0 THEN
+    fStep := fAccel * fDt;
+ELSE
+    fStep := fDecel * fDt;
+END_IF
+IF fStep > 0.0 THEN
+    fWant := LIMIT(fV - fStep, fWant, fV + fStep);
+END_IF
+NcToPlc.SetAcc := (fWant - fV) / fDt;
+IF bPosition AND ABS(fRest) <= MAX(ABS(fWant) * fDt, 1.0E-12) THEN
+    NcToPlc.SetPos := fTarget;
+    fWant := 0.0;
+    SimStep := TRUE;
+ELSE
+    NcToPlc.SetPos := NcToPlc.SetPos + fWant * fDt;
+    SimStep := NOT bPosition AND fWant = fVelocity;
+END_IF
+NcToPlc.SetVelo := fWant;
+NcToPlc.ActPos := NcToPlc.SetPos;
+NcToPlc.ModuloActPos := NcToPlc.SetPos;
+NcToPlc.ActVelo := fWant;
+NcToPlc.PosDiff := 0.0;
+IF bPosition THEN
+    NcToPlc.TargetPos := fTarget;
+END_IF
+END_METHOD
 
 (* Status from NcToPlc as ReadStatus documents it: error from ErrorCode, enable (StateDWord bit 0),
    in motion from ActVelo. *)
@@ -166,6 +267,7 @@ END_VAR
 fbEdge(CLK := Execute);
 IF fbEdge.Q THEN
     Axis.NcToPlc.ErrorCode := 0;
+    Axis.SimRelease(nJob := 0, bUnlock := TRUE); (* a reset also ends MC_Stop's lock *)
     Axis.ReadStatus();
     Busy := TRUE;
     Done := FALSE;

@@ -102,8 +102,8 @@ def test_mc_power_and_mc_reset_on_an_axis_ref(tmp_path: Path) -> None:
 
 
 def test_an_mc_function_block_the_subset_lacks_is_named(tmp_path: Path) -> None:
-    with pytest.raises(PlcLoadError, match=r"MC_MoveAbsolute is part of Tc2_MC2; the soft PLC"):
-        _run(tmp_path, "VAR\n    fbMove : MC_MoveAbsolute;\nEND_VAR", "fbMove();",
+    with pytest.raises(PlcLoadError, match=r"MC_Home is part of Tc2_MC2; the soft PLC"):
+        _run(tmp_path, "VAR\n    fbMove : MC_Home;\nEND_VAR", "fbMove();",
              libs=[*LIBS, "Tc2_MC2"])  # fmt: skip
 
 
