@@ -345,6 +345,9 @@ class ModuleGen:
             em.emit(depth, "pass")
 
     def gen_struct(self, st: StructType, file: str) -> None:
+        if st.is_union:
+            self.gen_union(st, file)
+            return
         em = self.em
         items = self.pc.struct_members_all(st)
         g = self._init_ctx(file, None)
@@ -359,6 +362,51 @@ class ModuleGen:
             em.emit(2, "pass")
         em.emit(1, "def _set(self, o):")
         self._set_lines(2, items)
+        em.emit(0, "")
+
+    def gen_union(self, st: StructType, file: str) -> None:
+        """A UNION: one bytearray the members read and write in place (see unions.py)."""
+        from fakes.softplc.image_codec import scalar_plan
+        from fakes.softplc.layout import Layouts
+
+        pc, em = self.pc, self.em
+        if pc.layouts is None:
+            pc.layouts = Layouts(pc.model)
+        items = pc.struct_members_all(st)
+        size = int(pc.layouts.size_align(st)[0])
+        g = self._init_ctx(file, None)
+        em.emit(0, f"class S_{st.name}:", st.location)
+        em.emit(1, "__slots__ = ('_b',)")
+        for d in items:
+            t = unalias(d.var.type)
+            elem = unalias(t.element) if isinstance(t, ArrayType) else t
+            plan = scalar_plan(elem)
+            if plan is None or plan.decode is None:
+                raise PlcLoadError(
+                    d.var.source,
+                    f"UNION {st.name}: member {d.var.name} of type {getattr(t, 'name', t)}",
+                    "UNION members here are elementary types, STRINGs and arrays of them",
+                )
+            base = unalias(elem.base) if isinstance(elem, EnumType) else elem
+            if isinstance(base, StringType):
+                plan_code = f"_union_plan('STRING', {base.length}, {base.wide})"
+            else:
+                plan_code = f"_union_plan({base.name!r})"
+            if isinstance(t, ArrayType):
+                stride = int(pc.layouts.size_align(t.element)[0])
+                em.emit(1, f"{d.var.name} = _UnionArray(0, {plan_code}, {t.count}, {stride})")
+            else:
+                em.emit(1, f"{d.var.name} = _UnionScalar(0, {plan_code})")
+        em.emit(1, "def __init__(self):")
+        em.emit(2, f"self._b = bytearray({size})")
+        for d in items:  # initial values in declaration order: the last one written wins
+            if d.init_node is None:
+                continue
+            g.cur_line = d.var.source.line if d.var.source else 0
+            code = init_code(self.pc, g, d.var.type, d.init_node, d.var.source)
+            em.emit(2, f"self.{d.var.name} = {code}", d.var.source)
+        em.emit(1, "def _set(self, o):")
+        em.emit(2, "self._b[:] = o._b")
         em.emit(0, "")
 
     def gen_fb(self, info: PouInfo) -> None:

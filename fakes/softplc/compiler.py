@@ -206,11 +206,7 @@ class ProjectCompiler(ResolveMixin):
         t = self.types.types[str(decl.name).lower()]
         loc = loc_of(u.file, decl)
         if isinstance(t, StructType):
-            items: list[Any] = []
-            for el in decl.declarations:
-                if isinstance(el, tf.UnionElementDeclaration):
-                    raise PlcLoadError(loc, "UNION members", "not supported")
-                items.append(el)
+            items: list[Any] = list(decl.declarations)
             decls = build_vars(items, VarSection.LOCAL, False, self.types, u.file, u.comments)
             _no_duplicates(decls, t.name)
             t.members = [d.var for d in decls]

@@ -354,6 +354,8 @@ def item_parts(item: Any) -> tuple[list[tuple[str, str | None]], Any, Any]:
         loc = item.location
         names = [(str(item.name.name), str(getattr(loc, "value", loc)))]
         init = item.init
+    elif isinstance(item, tf.UnionElementDeclaration):  # a type, never an initial value
+        return [(str(item.name), None)], item.spec, None
     elif isinstance(item, tf.EdgeDeclaration):
         raise PlcLoadError(None, "R_EDGE/F_EDGE input declarations", "use R_TRIG/F_TRIG")
     else:

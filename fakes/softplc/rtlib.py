@@ -7,6 +7,7 @@ from typing import Any
 
 from fakes.softplc.errors import PlcRuntimeError
 from fakes.softplc.f32 import round_f32
+from fakes.softplc.unions import _union_plan, _UnionArray, _UnionScalar  # noqa: F401 - for generated code
 
 _f32 = round_f32
 
