@@ -1,6 +1,6 @@
 """Real-time factor of the simulated cell: the full PLC program + plant + I/O map, one core.
 
-    python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell]
+    python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell] [--cold]
 
 Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
 (a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold, (c) the same
@@ -8,6 +8,8 @@ with every sample read out of the PLC's ring buffer as a supervisor does. The re
 factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task), and
 also simulated time / this process's CPU time: what one core does whatever else the machine runs
 (target for the pass with sample readout: >= 50x). Prints one line per phase and a JSON summary.
+``--cold`` first times a cold load of plc/ in a fresh process with an empty parse cache (a temp
+dir), as on a new machine or CI job: wall and CPU seconds (target: <= 10 s on 2 cores).
 """
 
 from __future__ import annotations
@@ -40,7 +42,16 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per phase")
     ap.add_argument("--plant", default="fast-cell")
+    ap.add_argument("--cold", action="store_true", help="also time a cold load of plc/")
     args = ap.parse_args()
+
+    cold: dict[str, float] = {}
+    if args.cold:
+        from benchmarks.bench_softplc import CELL_PLC, cold_load
+
+        cold["wall_s"], cold["cpu_s"] = cold_load(CELL_PLC)
+        print(f"cold load of plc/ (empty parse cache): {cold['wall_s']:.1f} s wall, "
+              f"{cold['cpu_s']:.1f} s CPU on {os.cpu_count()} cores (target: <= 10 s)")  # fmt: skip
 
     t0 = time.perf_counter()
     drv = CellDriver(new_cell(args.plant, 0.0, 19163.0))
@@ -82,6 +93,7 @@ def main() -> int:
             {
                 "plant": args.plant,
                 "load_s": round(load_s, 3),
+                **({"cold_load_s": {k: round(v, 2) for k, v in cold.items()}} if cold else {}),
                 "real_time_factor": {k: round(v, 3) for k, v in results.items()},
                 "real_time_factor_per_cpu_s": {k: round(v, 3) for k, v in CPU_RTF.items()},
                 "load_average": round(os.getloadavg()[0], 2),
