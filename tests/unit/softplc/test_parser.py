@@ -5,7 +5,7 @@ the same pass as the project's objects."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import blark.parse as bparse
 import lark
@@ -83,12 +83,46 @@ LIB = ("lib_text.st", "FUNCTION F_Lib : INT\nVAR_INPUT\n    n : INT;\nEND_VAR\nF
        "END_FUNCTION\n")  # fmt: skip
 
 
-def test_library_texts_are_parsed_with_the_objects(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+class _InlinePool:
+    """multiprocessing's Pool, run in this process: what the workers do, without forking a
+    test process that may run threads."""
+
+    tasks: ClassVar[list[Any]] = []
+
+    def __init__(self, workers: int) -> None:
+        pass
+
+    def __enter__(self) -> _InlinePool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def map(self, fn: Any, tasks: list[Any], chunksize: int = 1) -> list[Any]:
+        _InlinePool.tasks = list(tasks)
+        return [fn(t) for t in tasks]
+
+
+@pytest.fixture()
+def inline_pool(monkeypatch: pytest.MonkeyPatch) -> type[_InlinePool]:
+    class Ctx:
+        Pool = _InlinePool
+
+    monkeypatch.setattr(project.multiprocessing, "get_context", lambda method: Ctx)
+    monkeypatch.setattr(project.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(project.os, "cpu_count", lambda: 2)
+    return _InlinePool
+
+
+def test_library_texts_are_parsed_with_the_objects_largest_first(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, inline_pool: type[_InlinePool]
 ) -> None:
     monkeypatch.setenv("SOFTPLC_CACHE_DIR", str(tmp_path / "cache"))
     file, text = LIB
-    project._prefetch(_objects(tmp_path), [(text, file, "MyLib")])
+    big = text.replace("F_Lib", "F_Big") + "(*" + " " * 5000 + "*)\n"
+    project._prefetch(_objects(tmp_path), [(text, file, "MyLib"), (big, "big.st", "MyLib")])
+    assert [t[0] for t in inline_pool.tasks].count("text") == 2
+    assert inline_pool.tasks[0][2] == "big.st"  # the largest first
     assert project._on_disk(f"{file}|MyLib", text.encode(), "text")  # left by a worker
     parsed: list[str] = []
     monkeypatch.setattr(project, "_parse_st_text", lambda *a: parsed.append(a[1]) or [])
@@ -97,7 +131,7 @@ def test_library_texts_are_parsed_with_the_objects(
 
 
 def test_without_a_disk_cache_the_units_come_back_from_the_workers(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, inline_pool: type[_InlinePool]
 ) -> None:
     monkeypatch.setenv("SOFTPLC_CACHE_DIR", "off")
     file, text = LIB
@@ -107,3 +141,13 @@ def test_without_a_disk_cache_the_units_come_back_from_the_workers(
     assert [u.name for u in project._TEXT_CACHE[(text, file, "MyLib")]] == ["F_Lib2"]
     st = paths[0].stat()
     assert (str(paths[0].resolve()), st.st_size, st.st_mtime_ns) in project._FILE_CACHE
+
+
+def test_a_library_text_that_does_not_parse_is_reported_by_the_parent(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, inline_pool: type[_InlinePool]
+) -> None:
+    monkeypatch.setenv("SOFTPLC_CACHE_DIR", str(tmp_path / "cache"))
+    bad = "FUNCTION F_Bad : INT\nF_Bad := (1 + ;\nEND_FUNCTION\n"
+    project._prefetch(_objects(tmp_path), [(bad, "bad.st", "MyLib")])
+    with pytest.raises(project.PlcLoadError, match=r"bad\.st:2: syntax error"):
+        project.parse_st_text(bad, "bad.st", library="MyLib")
