@@ -17,7 +17,7 @@ from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
 from fakes.softplc.library import Library, resolve_library
 from fakes.softplc.model import PouKind, ProgramModel, SourceLocation, TaskConfig
 from fakes.softplc.project import (
-    ProjectSources,
+    LibraryText,
     SourceUnit,
     load_project_sources,
     parse_st_text,
@@ -117,8 +117,8 @@ class Runtime:
     def read(self, name: str) -> Any:
         """The value at a full path (``GVL.var``, ``MAIN.fb.out``, ``MAIN.aBuf[-2]``); structs and
         FB instances as dicts, arrays as lists (copies)."""
-        getter, _setter, t = self._acc.resolve(name)
-        return snapshot_fn(t, self.model, self._snapshots)(getter())
+        value, t = self._acc.value(name)
+        return snapshot_fn(t, self.model, self._snapshots)(value)
 
     def write(self, name: str, value: Any) -> None:
         """Store ``value`` (checked against the declared type) at a full path."""
@@ -169,25 +169,11 @@ def _gcd_all(values: list[int]) -> int:
     return g
 
 
-def load_project(
-    path: str | Path,
-    libraries: list[Library] | None = None,
-    *,
-    tasks: Sequence[str] | None = None,
-) -> Runtime:
-    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError.
-
-    Every task of the project runs, or with ``tasks`` only those named (as a TwinCAT
-    configuration that disables the others: a test task calling PRG_Tests, say).
-    """
-    src = load_project_sources(path)
-    if tasks is not None and src.tasks:  # without task objects: the implicit PlcTask (MAIN)
-        src = dataclasses.replace(src, tasks=select_tasks(src.tasks, tasks, src.path.name))
-    return _compile(src, libraries)
-
-
-def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
-    """The runtime of the project's sources and its tasks."""
+def _resolve_libraries(
+    refs: list[str], libraries: list[Library] | None
+) -> tuple[dict[str, Library], list[str]]:
+    """The libraries by lower-case name (the built-in ones, those given, those registered for
+    the references) and the references no library answers."""
     libs: dict[str, Library] = {}
     explicit = {lib.name.lower(): lib for lib in libraries or []}
     for lib in libraries or []:
@@ -196,7 +182,7 @@ def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
     for base in stdlibs.builtin_libraries():
         libs[base.name.lower()] = base
     missing: list[str] = []
-    for ref in src.library_refs:
+    for ref in refs:
         key = ref.lower()
         if key in libs:
             continue
@@ -212,12 +198,37 @@ def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
             libs[key] = found
     for lib in libraries or []:
         libs.setdefault(lib.name.lower(), lib)
+    return libs, missing
+
+
+def load_project(
+    path: str | Path,
+    libraries: list[Library] | None = None,
+    *,
+    tasks: Sequence[str] | None = None,
+) -> Runtime:
+    """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError.
+
+    Every task of the project runs, or with ``tasks`` only those named (as a TwinCAT
+    configuration that disables the others: a test task calling PRG_Tests, say).
+    """
+    resolved: list[tuple[dict[str, Library], list[str]]] = []
+
+    def library_texts(refs: list[str]) -> list[LibraryText]:
+        resolved.append(_resolve_libraries(refs, libraries))
+        libs = {id(v): v for v in resolved[-1][0].values()}.values()
+        return [(text, file, lib.name) for lib in libs for file, text in lib.sources]
+
+    src = load_project_sources(path, library_texts)
+    if tasks is not None and src.tasks:  # without task objects: the implicit PlcTask (MAIN)
+        src = dataclasses.replace(src, tasks=select_tasks(src.tasks, tasks, src.path.name))
+    libs, missing = resolved[-1] if resolved else _resolve_libraries(src.library_refs, libraries)
     units = list(src.units)
     for lib in {id(v): v for v in libs.values()}.values():
         for file, text in lib.sources:
             units.extend(parse_st_text(text, file, library=lib.name))
-    tasks = list(src.tasks)
-    if not tasks:
+    plc_tasks = list(src.tasks)
+    if not plc_tasks:
         if not any(
             type(u.decl).__name__ == "Program" and str(u.decl.name).upper() == "MAIN" for u in units
         ):
@@ -226,9 +237,9 @@ def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
                 "the project has no task",
                 "add a .TcTTO task object calling the programs",
             )
-        tasks = [TaskConfig("PlcTask", 1000, 20, ["MAIN"])]
-    units.append(_system_info_unit(tasks))
-    pc = ProjectCompiler(src.name, units, tasks, libs)
+        plc_tasks = [TaskConfig("PlcTask", 1000, 20, ["MAIN"])]
+    units.append(_system_info_unit(plc_tasks))
+    pc = ProjectCompiler(src.name, units, plc_tasks, libs)
     pc.missing_libs = missing
     pc.types.missing_libs = missing
     try:
@@ -243,7 +254,7 @@ def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
             f"{unit.name if unit is not None else 'the project'}: {type(exc).__name__}: {exc}",
             "report it with the ST source",
         ) from exc
-    for t in tasks:
+    for t in plc_tasks:
         for prog in t.programs:
             info = pc.pous.get(prog.lower())
             if info is None or info.kind is not PouKind.PROGRAM:
@@ -291,16 +302,16 @@ def _compile(src: ProjectSources, libraries: list[Library] | None) -> Runtime:
     for p in pc.pous.values():
         if p.kind is PouKind.PROGRAM:
             rt.instances[p.name] = ns[f"P_{p.name}"]
-    periods = [t.cycle_time_us * 1000 for t in tasks]
+    periods = [t.cycle_time_us * 1000 for t in plc_tasks]
     rt._tick_ns = _gcd_all(periods)
-    ordered = sorted(enumerate(tasks, start=1), key=lambda it: (it[1].priority, it[0]))
+    ordered = sorted(enumerate(plc_tasks, start=1), key=lambda it: (it[1].priority, it[0]))
     rt._tasks = [
         (i, t.cycle_time_us * 1000, t, [rt.instances[_prog_name(pc, p)]._body for p in t.programs])
         for i, t in ordered
     ]
     rt._ns = ns
-    rt._task_configs = tasks
-    _fill_task_info(rt, tasks, src.name)
+    rt._task_configs = plc_tasks
+    _fill_task_info(rt, plc_tasks, src.name)
     rt._acc = Accessors(model, rt.instances)
     rt.image = _make_image(model, rt.instances)
     return rt
