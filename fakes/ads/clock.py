@@ -14,6 +14,10 @@ Each cycle runs under ``lock`` (the ADS server's runtime lock). The clock knows 
 cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cycle function. A
 cycle may return a callable (the ADS hook's sending of notification frames): the clock runs it
 right after releasing the lock, before the next cycle, so clients are not kept waiting for it.
+
+Priority: a paced clock thread asks for the real-time policy (SCHED_FIFO, lowest level) where the
+OS grants it, as TwinCAT runs its PLC task on a real-time core, and gives it up when it falls so
+far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice steps up.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -47,19 +52,41 @@ def parse_speed(text: str) -> float | None:
     return speed
 
 
-def _raise_thread_priority() -> None:
-    """Ask the OS to favour the calling (clock) thread by 10 nice steps, as a PLC task is
-    favoured over ADS.
+REALTIME_PRIORITY = 1  # the lowest SCHED_FIFO level: above every ordinary thread, below the OS's
+MIN_REALTIME_PERIOD_NS = 500_000  # shorter wall periods run without the real-time policy
+SWITCH_INTERVAL_S = 0.0002  # longest an ADS thread keeps the interpreter from a due cycle
 
-    Linux takes a thread id for PRIO_PROCESS; lowering the nice value needs privileges, so a
-    refusal leaves the thread as it is (the clock still works, only less on time under load).
+
+def _raise_thread_priority(realtime: bool) -> bool:
+    """Favour the calling (clock) thread as a PLC task is favoured over ADS; True when it got
+    the real-time policy.
+
+    With ``realtime`` (a paced clock that sleeps most of its period, so takes little from
+    others) first SCHED_FIFO: the task then wakes on time however many clients keep the cores
+    busy, and the interpreter's switch interval is cut so that a due cycle gets the GIL from
+    an ADS thread within 0.2 ms instead of 5 ms. Otherwise, or without the privilege, 10 nice
+    steps above the process (also privileged when it means below 0); a refusal of both leaves
+    the thread as it is: the clock still works, only less on time under load.
     """
-    if not hasattr(os, "setpriority"):
-        return
     tid = threading.get_native_id()
+    if realtime and hasattr(os, "sched_setscheduler"):
+        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            return True
+    if hasattr(os, "setpriority"):
+        with contextlib.suppress(OSError):
+            # Relative to the process: a cell started under ``nice`` stays below others.
+            prio = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, max(-20, prio - 10))
+    return False
+
+
+def _drop_realtime() -> None:
+    """Back to the ordinary policy: a task that cannot keep its period would only starve the
+    machine with real-time priority."""
     with contextlib.suppress(OSError):
-        # Relative to the process: a served cell started under ``nice`` stays below others.
-        os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - 10))
+        os.sched_setscheduler(threading.get_native_id(), os.SCHED_OTHER, os.sched_param(0))
 
 
 @dataclass
@@ -94,6 +121,7 @@ class CycleClock:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
 
     @property
     def stepped(self) -> bool:
@@ -127,9 +155,13 @@ class CycleClock:
             self._thread = None
 
     def _run(self) -> None:
-        _raise_thread_priority()
+        # Cycles back to back (max speed, or a wall period too short to sleep in) must not take
+        # a core for good with real-time priority.
+        paced = self.speed != math.inf
+        wall_period_ns = self.period_ns / self.speed if self.speed else 0.0
+        self.realtime = _raise_thread_priority(paced and wall_period_ns >= MIN_REALTIME_PERIOD_NS)
         try:
-            if self.speed == math.inf:
+            if not paced:
                 self._run_max()
             else:
                 assert self.speed is not None
@@ -166,6 +198,9 @@ class CycleClock:
                 if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
                     self.stats.skipped_resyncs += 1
                     start_ns, k = now_ns, 0
+                    if self.realtime:
+                        _drop_realtime()
+                        self.realtime = False
             self._run_cycle()
             k += 1
             if self._now_ns() > start_ns + k * wall_period_ns:
