@@ -19,7 +19,7 @@ import bisect
 import re
 import struct
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +33,7 @@ from fakes.softplc.image_codec import (
     apply,
     in_out_plan,
 )
+from fakes.softplc.image_readers import Leaf, Part, batch_reader, leaf_path
 from fakes.softplc.image_types import ads_type_of, data_type_table, symbol_flags
 from fakes.softplc.layout import Layouts, Placement, lay_out_program, resolve
 from fakes.softplc.model import (
@@ -261,8 +262,12 @@ class MemoryImage:
         """A function that reads the same range again and again (for handles, notifications)."""
         area = self._area(index_group, index_offset, length)
         end = index_offset + length
+        spans = area.overlapping(index_offset, end)
+        leaf = _leaf(spans, index_offset, end)
+        if leaf is not None:  # one whole scalar: its value, not its variable, serialised
+            return batch_reader([leaf])
         parts = []
-        for s in area.overlapping(index_offset, end):
+        for s in spans:
             lo, hi = max(index_offset, s.offset), min(end, s.end)
             parts.append(
                 (
@@ -288,6 +293,16 @@ class MemoryImage:
             return bytes(buf)
 
         return read
+
+    def batch_reader(self, ranges: Sequence[tuple[int, int, int]]) -> Callable[[], bytes]:
+        """One reader of many ranges ``(group, offset, length)``, their bytes back to back (a sum
+        read); ``ImageError`` now for a range that is not valid."""
+        parts: list[Part] = []
+        for group, offset, length in ranges:
+            area = self._area(group, offset, length)
+            leaf = _leaf(area.overlapping(offset, offset + length), offset, offset + length)
+            parts.append(leaf if leaf is not None else (self.reader(group, offset, length), length))
+        return batch_reader(parts)
 
     def write_bytes(self, index_group: int, index_offset: int, data: bytes) -> None:
         area = self._area(index_group, index_offset, len(data))
@@ -330,6 +345,18 @@ class MemoryImage:
         if top is None or not isinstance(top[1], ArrayPlan):
             return None
         return top[1].element, top[1].stride
+
+
+def _leaf(spans: list[_Span], start: int, end: int) -> Leaf | None:
+    """The scalar that is exactly ``[start, end)`` of the area, if it is one."""
+    if len(spans) != 1:
+        return None
+    s = spans[0]
+    found = leaf_path(s.plan, start - s.offset, end - s.offset)
+    if found is None:
+        return None
+    path, scalar = found
+    return Leaf(s.holder, (s.key, *path), scalar, s.name)
 
 
 def _flat_index(arr: ArrayType, idx: list[int]) -> int | None:
