@@ -23,6 +23,7 @@ from fakes.ads.codec import (
     AddNotificationRequest,
     AmsHeader,
     DeleteNotificationRequest,
+    PayloadError,
     ReadRequest,
     ReadWriteRequest,
     Request,
@@ -36,6 +37,7 @@ from fakes.ads.codec import (
     encode_state,
 )
 from fakes.ads.constants import (
+    ADSERR_DEVICE_INVALIDDATA,
     ADSERR_DEVICE_INVALIDGRP,
     ADSERR_DEVICE_INVALIDOFFSET,
     ADSERR_DEVICE_INVALIDPARM,
@@ -254,7 +256,10 @@ class PlcPort:
     # --- read -----------------------------------------------------------------------------
 
     def read(self, conn: Connection, req: ReadRequest) -> bytes:
-        ig, io, length = req.index_group, req.index_offset, req.length
+        return self.read_range(conn, req.index_group, req.index_offset, req.length)
+
+    def read_range(self, conn: Connection, ig: int, io: int, length: int) -> bytes:
+        """ADS read (command 2) of ``length`` bytes at (group, offset); raises ``Refused``."""
         if ig in MEMORY_GROUPS:
             return self.memory_read(ig, io, length)
         if ig == ADSIGRP_SYM_VALBYHND:
@@ -295,8 +300,24 @@ class PlcPort:
             raise Refused(ADSERR_DEVICE_INVALIDSIZE)
         return data
 
-    def planned_reader(self, ig: int, io: int, length: int) -> Callable[[], bytes] | None:
-        return self._readers.get((ig, io, length))
+    def sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
+        """The answer of a sum read (0xF080) of ``count`` ranges; raises ``Refused``."""
+        try:
+            return self._sums.read(conn, count, data, read_length)
+        except PayloadError as exc:
+            raise Refused(ADSERR_DEVICE_INVALIDDATA) from exc
+
+    def batch_reader(self, items: list[tuple[int, int, int]]) -> Callable[[], bytes]:
+        """One reader of many ranges, their bytes back to back (planned once, for sum reads)."""
+        try:
+            make = getattr(self.image, "batch_reader", None)
+            if make is not None:
+                read: Callable[[], bytes] = make(items)
+                return read
+            readers = [self._reader(*item) for item in items]
+        except ImageError as exc:
+            raise Refused(exc.ads_error) from exc
+        return lambda: b"".join([read() for read in readers])
 
     def delete_notification(self, conn: Connection, handle: int) -> int:
         return self.notifications.delete(conn, handle)

@@ -6,8 +6,8 @@ most 500 sub-requests (TwinCAT's documented limit; beyond, ADS 0x70B); an answer
 so its size is known from the request and checked before anything is read or allocated.
 
 Clients poll the same list again and again: a sum read of plain memory whose sub-reads all
-succeeded is kept as its planned readers (``MAX_SUM_PLANS`` of them), so the next identical
-request only reads.
+succeeded is kept as one planned reader of all its ranges (``MAX_SUM_PLANS`` of them; the soft
+PLC packs a list of scalars with one struct call), so the next identical request only reads.
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ class PortServices(Protocol):
 
     def memory_read(self, ig: int, io: int, length: int) -> bytes: ...
 
-    def planned_reader(self, ig: int, io: int, length: int) -> Callable[[], bytes] | None: ...
+    def batch_reader(self, items: list[tuple[int, int, int]]) -> Callable[[], bytes]: ...
 
     def read_write(self, conn: Connection, header: AmsHeader, req: ReadWriteRequest) -> bytes: ...
 
@@ -94,7 +94,7 @@ class PortServices(Protocol):
 @dataclass(frozen=True)
 class _SumPlan:
     codes: bytes  # every sub-result 0
-    readers: tuple[Callable[[], bytes], ...]  # one per sub-read, exactly its length
+    read: Callable[[], bytes]  # every sub-read's bytes, each exactly its length
     answer_bytes: int
 
 
@@ -113,7 +113,7 @@ class SumCommands:
         port = self._port
         try:
             if ig == ADSIGRP_SUMUP_READ:
-                return self._read(conn, io, data, read_length)
+                return self.read(conn, io, data, read_length)
             if ig == ADSIGRP_SUMUP_WRITE:
                 items = sums.decode_sum_write(data, count_of(io))
                 return b"".join(_U32.pack(port.write_code(conn, g, o, d)) for g, o, d in items)
@@ -128,11 +128,12 @@ class SumCommands:
         except PayloadError as exc:
             raise Refused(ADSERR_DEVICE_INVALIDDATA) from exc
 
-    def _read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
+    def read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
+        """A sum read's answer: every sub-result, then every slot at its requested length."""
         plan = self._plans.get((count, data))
         if plan is not None and plan.answer_bytes <= read_length:
             try:
-                return plan.codes + b"".join(read() for read in plan.readers)
+                return plan.codes + plan.read()
             except ImageError:
                 self._plans.clear()
         items = sums.decode_sum_read(data, count_of(count))
@@ -169,10 +170,11 @@ class SumCommands:
             return
         if len(self._plans) >= MAX_SUM_PLANS:
             self._plans.clear()
-        found = [self._port.planned_reader(*item) for item in items]
-        readers = tuple(read for read in found if read is not None)
-        if len(readers) == len(items):  # none fell out of the reader cache meanwhile
-            self._plans[(count, data)] = _SumPlan(b"".join(codes), readers, answer_bytes)
+        try:
+            read = self._port.batch_reader(items)
+        except Refused:
+            return  # (the ranges were just read: only a reload in between gets here)
+        self._plans[(count, bytes(data))] = _SumPlan(b"".join(codes), read, answer_bytes)
 
     def _read_write(self, conn: Connection, header: AmsHeader, count: int, data: bytes) -> bytes:
         items = sums.decode_sum_read_write(data, count_of(count))
