@@ -170,6 +170,11 @@ class StreamDeframer:
         return len(self._buffer)
 
     def feed(self, chunk: bytes) -> list[tuple[int, bytes]]:
+        if not self._buffer and len(chunk) >= AMS_TCP_HEADER_SIZE:
+            # The usual case, one whole request per segment: no copy through the buffer.
+            tcp_command, length = _TCP_HEADER.unpack_from(chunk)
+            if len(chunk) == AMS_TCP_HEADER_SIZE + length and length <= self.max_frame_bytes:
+                return [(tcp_command, chunk[AMS_TCP_HEADER_SIZE:])]
         self._buffer += chunk
         frames: list[tuple[int, bytes]] = []
         start = 0

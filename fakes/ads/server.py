@@ -24,8 +24,10 @@ reconnects; handles and notifications must be created again.
 
 from __future__ import annotations
 
+import struct
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -39,6 +41,7 @@ from fakes.ads.codec import (
     AmsPacket,
     PayloadError,
     Request,
+    decode_packet,
     decode_request,
     encode_error,
     encode_packet,
@@ -49,11 +52,14 @@ from fakes.ads.constants import (
     ADSERR_DEVICE_ERROR,
     ADSERR_DEVICE_INVALIDDATA,
     ADSERR_DEVICE_SRVNOTSUPP,
+    ADSIGRP_SUMUP_READ,
+    AMS_HEADER_SIZE,
     ERR_TARGET_MACHINE_NOT_FOUND,
     ERR_TARGET_PORT_NOT_FOUND,
     PORT_PLC,
     PORT_SYSTEM,
     STATE_FLAG_RESPONSE,
+    STATE_FLAGS_RESPONSE,
     AdsState,
     Command,
     filetime_from_unix_ns,
@@ -61,6 +67,7 @@ from fakes.ads.constants import (
 from fakes.ads.files import FileService
 from fakes.ads.notifications import Deferred
 from fakes.ads.plc_port import PlcPort
+from fakes.ads.plc_sums import Refused
 from fakes.ads.routes import RouteTable, is_loopback
 from fakes.ads.system_port import SystemPort
 from fakes.ads.transport import (
@@ -75,6 +82,13 @@ from fakes.softplc.tables import PlcImage
 log = structlog.get_logger(__name__)
 
 DEFAULT_NET_ID = "5.64.201.1.1.1"
+_AMS_HEADER = struct.Struct("<6sH6sHHHIII")
+_IG_IO_LEN = struct.Struct("<III")
+_IG_IO_LEN_LEN = struct.Struct("<IIII")
+# AMS/TCP header, AMS header, result and length of a read's answer: its data follows.
+_DATA_ANSWER = struct.Struct("<HI6sH6sHHHIIIII")
+_SUM_HEAD_BYTES = AMS_HEADER_SIZE + 16
+_FAST_MIN_BYTES = AMS_HEADER_SIZE + 12
 _SERVED_COMMANDS = frozenset(
     c for c in Command if c not in (Command.INVALID, Command.DEVICE_NOTIFICATION)
 )
@@ -127,7 +141,7 @@ class AdsServer:
         self._extra: dict[int, tuple[PortService, bool]] = {}
         self._loopback_only: set[int] = set()
         self._tcp = TcpServer(
-            host, port, self._on_packet, self._on_close, max_frame_bytes, queue_bytes, limits
+            host, port, self._on_frame, self._on_close, max_frame_bytes, queue_bytes, limits
         )
         self._filetime_base_ns: int | None = None
 
@@ -213,6 +227,64 @@ class AdsServer:
         if port == PORT_PLC:
             return (self.plc, True) if self.system.state == AdsState.RUN else None
         return self._extra.get(port)
+
+    def _on_frame(self, conn: Connection, body: bytes) -> bytes | None:
+        """One AMS packet from ``conn``: reads and sum reads on the PLC port straight from the
+        bytes (what clients poll thousands of times a second), anything else decoded."""
+        if len(body) >= _FAST_MIN_BYTES:
+            target, target_port, source, source_port, command, flags, length, _, invoke = (
+                _AMS_HEADER.unpack_from(body)
+            )
+            if (
+                target_port == PORT_PLC
+                and (command == Command.READ or command == Command.READ_WRITE)
+                and not flags & STATE_FLAG_RESPONSE
+                and length == len(body) - AMS_HEADER_SIZE
+                and target == self.net_id
+                and self.answer_delay_s <= 0
+                and self.system.state == AdsState.RUN
+                and PORT_PLC not in self._loopback_only
+                and self.routes.allows(source, conn.peer[0], conn.peer_is_loopback)
+            ):
+                code, data = self._fast_read(conn, command, body)
+                if data is not None:
+                    self.stats.requests += 1
+                    return _DATA_ANSWER.pack(
+                        0, AMS_HEADER_SIZE + 8 + len(data), source, source_port, target,
+                        PORT_PLC, command, STATE_FLAGS_RESPONSE, 8 + len(data), 0, invoke,
+                        code, len(data),
+                    ) + data  # fmt: skip
+        return self._on_packet(conn, decode_packet(body))
+
+    def _fast_read(self, conn: Connection, command: int, body: bytes) -> tuple[int, bytes | None]:
+        """(ADS result, data) of a read or sum read; data None for any other request."""
+        if command == Command.READ:
+            if len(body) != AMS_HEADER_SIZE + 12:
+                return 0, None
+            ig, io, read_length = _IG_IO_LEN.unpack_from(body, AMS_HEADER_SIZE)
+            read = self.plc.read_range
+        else:
+            if len(body) < _SUM_HEAD_BYTES:
+                return 0, None
+            ig, io, read_length, write_length = _IG_IO_LEN_LEN.unpack_from(body, AMS_HEADER_SIZE)
+            if ig != ADSIGRP_SUMUP_READ or write_length != len(body) - _SUM_HEAD_BYTES:
+                return 0, None
+            data = body[_SUM_HEAD_BYTES:]
+            sum_read = self.plc.sum_read
+            return self._locked_read(lambda: sum_read(conn, io, data, read_length), command)
+        return self._locked_read(lambda: read(conn, ig, io, read_length), command)
+
+    def _locked_read(self, read: Callable[[], bytes], command: int) -> tuple[int, bytes]:
+        try:
+            with self.lock:
+                return 0, read()
+        except Refused as exc:
+            return exc.code, b""
+        except Exception:
+            # A bug must not take the client's connection (or the server) down with it.
+            self.stats.internal_errors += 1
+            log.exception("ads request failed", command=command, port=PORT_PLC)
+            return ADSERR_DEVICE_ERROR, b""
 
     def _on_packet(self, conn: Connection, packet: AmsPacket) -> bytes | None:
         header = packet.header

@@ -1,12 +1,12 @@
 """TCP transport of the fake ADS target: accepts clients, cuts AMS/TCP frames, sends answers.
 
 Touches TCP sockets only (binds 127.0.0.1 by default). Each client gets one ``Connection`` with
-two threads: a reader that feeds the byte stream through ``StreamDeframer`` and hands complete AMS
-packets to the packet handler, and a writer that drains a bounded send queue. The reader sends
-an answer itself when nothing else is being written (``Connection.answer``: one thread hand-over
-less per request); otherwise, and for every notification frame, ``Connection.send`` only appends
-to the queue, and a client whose queue overflows (it reads too slowly) is disconnected and
-counted, so the PLC clock that produces notifications never waits for a client.
+two threads: a reader that feeds the byte stream through ``StreamDeframer``, hands each complete
+AMS packet (header and data, as bytes) to the frame handler and sends its answer itself, and a
+writer that drains a bounded send queue of notification frames. The two take turns on the socket
+(one lock around ``sendall``); ``Connection.send`` only appends to the queue, and a client whose
+queue overflows (it reads too slowly) is disconnected and counted, so the PLC clock that
+produces notifications never waits for a client.
 
 Careless and hostile clients (``TransportLimits``): a frame must be complete within
 ``frame_deadline_s`` of its first byte (a client dribbling a frame is closed); unfinished frames
@@ -32,10 +32,8 @@ import structlog
 
 from fakes.ads.codec import (
     DEFAULT_MAX_FRAME_BYTES,
-    AmsPacket,
     FrameError,
     StreamDeframer,
-    decode_packet,
 )
 from fakes.ads.constants import AMS_TCP_CMD_AMS
 from fakes.ads.routes import is_loopback
@@ -72,7 +70,9 @@ class _InputBudget:
             return True
 
 
-PacketHandler = Callable[["Connection", AmsPacket], bytes | None]
+# The body of one AMS/TCP frame (AMS header + data) -> the answer frame, if any; raises
+# ``FrameError`` for a packet that cannot be trusted (the connection is then closed).
+FrameHandler = Callable[["Connection", bytes], bytes | None]
 CloseHandler = Callable[["Connection"], None]
 
 
@@ -98,7 +98,7 @@ class Connection:
         self,
         sock: socket.socket,
         peer: tuple[str, int],
-        on_packet: PacketHandler,
+        on_frame: FrameHandler,
         on_close: CloseHandler,
         stats: TransportStats,
         max_frame_bytes: int,
@@ -117,16 +117,16 @@ class Connection:
         self.last_frame_ns = time.monotonic_ns()  # accept time until the first frame
         self.frames_received = 0
         self._sock = sock
-        self._on_packet = on_packet
+        self._on_frame = on_frame
         self._on_close = on_close
         self._stats = stats
         self._deframer = StreamDeframer(max_frame_bytes)
         self._queue: deque[bytes] = deque()
         self._queued_bytes = 0
         self._queue_limit = queue_bytes
-        self._cond = threading.Condition()
+        self._cond = threading.Condition(threading.Lock())
+        self._send_lock = threading.Lock()  # one sendall at a time: the reader's or the writer's
         self._closed = False
-        self._writing = False  # a thread is in sendall (the writer, or the reader answering)
         self._reader = threading.Thread(target=self._read_loop, name=f"ads-rx-{self.id}")
         self._writer = threading.Thread(target=self._write_loop, name=f"ads-tx-{self.id}")
         self._reader.daemon = self._writer.daemon = True
@@ -160,26 +160,16 @@ class Connection:
         return True
 
     def answer(self, frame: bytes) -> bool:
-        """Send an answer from the reader thread: directly when nothing else is being written
-        (saves a hand-over to the writer thread per request), else queued behind what is."""
-        with self._cond:
-            if self._closed:
-                return False
-            direct = not self._queue and not self._writing
-            if direct:
-                self._writing = True
-        if not direct:
-            return self.send(frame)
+        """Send an answer from the reader thread, directly (no hand-over to the writer thread);
+        blocks only this client's reader when the client does not read its answers."""
+        if self._closed:
+            return False
         try:
-            # Blocks only this client's reader when the client does not read its answers.
-            self._sock.sendall(frame)
+            with self._send_lock:
+                self._sock.sendall(frame)
         except OSError:
             self.close()
             return False
-        with self._cond:
-            self._writing = False
-            if self._queue:
-                self._cond.notify()
         return True
 
     def close(self) -> None:
@@ -216,41 +206,41 @@ class Connection:
 
     def _read_loop(self) -> None:
         frame_started_ns: int | None = None
+        budget, deframer, recv = self._budget, self._deframer, self._sock.recv
         try:
             while not self._closed:
                 try:
-                    if not self._wait_readable(frame_started_ns):
+                    if frame_started_ns is not None and not self._wait_readable(frame_started_ns):
                         self._stats.dropped_deadline += 1
                         log.info("ads client frame timed out", peer=self.peer, conn=self.id)
                         break
-                    chunk = self._sock.recv(RECV_CHUNK_BYTES)
+                    chunk = recv(RECV_CHUNK_BYTES)
                 except (OSError, ValueError):  # ValueError: poll on a closed socket
                     break
                 if not chunk:
                     break
                 try:
-                    frames = self._deframer.feed(chunk)
+                    frames = deframer.feed(chunk)
                 except FrameError as exc:
                     self._stats.dropped_malformed += 1
                     log.info("ads client sent a malformed frame", peer=self.peer, error=str(exc))
                     break
-                pending = self._deframer.pending_bytes
+                pending = deframer.pending_bytes
                 if pending != self._buffered:  # (whole frames, the usual case, skip the lock)
-                    if not self._budget.change(pending - self._buffered):
+                    if not budget.change(pending - self._buffered):
                         self._stats.dropped_buffer += 1
                         log.warning("ads input buffers full, disconnecting", peer=self.peer)
                         break
                     self._buffered = pending
                 if frames:
-                    self.last_frame_ns = time.monotonic_ns()
+                    self.last_frame_ns = now_ns = time.monotonic_ns()
                     self.frames_received += len(frames)
-                # A frame's clock starts with its first byte (a chunk may end inside a frame).
-                if not pending:
-                    frame_started_ns = None
-                elif frames or frame_started_ns is None:
+                    # A frame's clock starts with its first byte (a chunk may end inside one).
+                    frame_started_ns = now_ns if pending else None
+                    if not self._dispatch(frames):
+                        return
+                elif frame_started_ns is None:
                     frame_started_ns = time.monotonic_ns()
-                if not self._dispatch(frames):
-                    return
         finally:
             self._budget.change(-self._buffered)
             self._buffered = 0
@@ -260,17 +250,16 @@ class Connection:
                 self._sock.close()
 
     def _dispatch(self, frames: list[tuple[int, bytes]]) -> bool:
-        """Hand complete frames to the packet handler; False when the connection ended."""
+        """Hand complete frames to the frame handler; False when the connection ended."""
         for tcp_command, body in frames:
             if tcp_command != AMS_TCP_CMD_AMS:
                 continue  # router commands (port connect/close) are not served here
             try:
-                packet = decode_packet(body)
+                answer = self._on_frame(self, body)
             except FrameError as exc:
                 self._stats.dropped_malformed += 1
                 log.info("ads client sent a malformed frame", peer=self.peer, error=str(exc))
                 return False
-            answer = self._on_packet(self, packet)
             if self._closed:
                 return False
             if answer is not None and not self.answer(answer):
@@ -280,21 +269,19 @@ class Connection:
     def _write_loop(self) -> None:
         while True:
             with self._cond:
-                while (not self._queue or self._writing) and not self._closed:
+                while not self._queue and not self._closed:
                     self._cond.wait()
                 if self._closed:
                     return
                 batch = b"".join(self._queue)
                 self._queue.clear()
                 self._queued_bytes = 0
-                self._writing = True
             try:
-                self._sock.sendall(batch)
+                with self._send_lock:
+                    self._sock.sendall(batch)
             except OSError:
                 self.close()
                 return
-            with self._cond:
-                self._writing = False
 
 
 class TcpServer:
@@ -304,7 +291,7 @@ class TcpServer:
         self,
         host: str,
         port: int,
-        on_packet: PacketHandler,
+        on_frame: FrameHandler,
         on_close: CloseHandler,
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         queue_bytes: int = DEFAULT_QUEUE_BYTES,
@@ -314,7 +301,7 @@ class TcpServer:
         self._budget = _InputBudget(self.limits.max_buffered_bytes)
         self._host = host
         self._port = port
-        self._on_packet = on_packet
+        self._on_frame = on_frame
         self._on_close = on_close
         self._max_frame_bytes = max_frame_bytes
         self._queue_bytes = queue_bytes
@@ -379,7 +366,7 @@ class TcpServer:
             conn = Connection(
                 sock,
                 (str(peer[0]), int(peer[1])),
-                self._on_packet,
+                self._on_frame,
                 self._closed,
                 self.stats,
                 self._max_frame_bytes,
