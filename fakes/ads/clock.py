@@ -25,7 +25,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -53,8 +52,8 @@ def parse_speed(text: str) -> float | None:
 
 
 REALTIME_PRIORITY = 1  # the lowest SCHED_FIFO level: above every ordinary thread, below the OS's
+NICE_STEPS = 10  # the clock's priority without the real-time policy, and the ADS threads'
 MIN_REALTIME_PERIOD_NS = 500_000  # shorter wall periods run without the real-time policy
-SWITCH_INTERVAL_S = 0.0002  # longest an ADS thread keeps the interpreter from a due cycle
 
 
 def _raise_thread_priority(realtime: bool) -> bool:
@@ -63,23 +62,29 @@ def _raise_thread_priority(realtime: bool) -> bool:
 
     With ``realtime`` (a paced clock that sleeps most of its period, so takes little from
     others) first SCHED_FIFO: the task then wakes on time however many clients keep the cores
-    busy, and the interpreter's switch interval is cut so that a due cycle gets the GIL from
-    an ADS thread within 0.2 ms instead of 5 ms. Otherwise, or without the privilege, 10 nice
+    busy (``serve`` also cuts the interpreter's switch interval, so that it gets the GIL from a
+    busy ADS thread within 0.2 ms). Otherwise, or without the privilege, 10 nice
     steps above the process (also privileged when it means below 0); a refusal of both leaves
     the thread as it is: the clock still works, only less on time under load.
     """
-    tid = threading.get_native_id()
     if realtime and hasattr(os, "sched_setscheduler"):
-        sys.setswitchinterval(min(sys.getswitchinterval(), SWITCH_INTERVAL_S))
         with contextlib.suppress(OSError):
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+            policy = os.sched_param(REALTIME_PRIORITY)
+            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, policy)
             return True
-    if hasattr(os, "setpriority"):
-        with contextlib.suppress(OSError):
-            # Relative to the process: a cell started under ``nice`` stays below others.
-            prio = os.getpriority(os.PRIO_PROCESS, tid)
-            os.setpriority(os.PRIO_PROCESS, tid, max(-20, prio - 10))
+    raise_nice(NICE_STEPS)
     return False
+
+
+def raise_nice(steps: int) -> None:
+    """Run the calling thread ``steps`` nice steps above its process where the OS allows it
+    (Linux takes a thread id for PRIO_PROCESS); relative, so that a cell started under ``nice``
+    stays below others."""
+    if not hasattr(os, "setpriority"):
+        return
+    tid = threading.get_native_id()
+    with contextlib.suppress(OSError):
+        os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - steps))
 
 
 def _drop_realtime() -> None:
@@ -87,6 +92,7 @@ def _drop_realtime() -> None:
     machine with real-time priority."""
     with contextlib.suppress(OSError):
         os.sched_setscheduler(threading.get_native_id(), os.SCHED_OTHER, os.sched_param(0))
+    raise_nice(NICE_STEPS)
 
 
 @dataclass

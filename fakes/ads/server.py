@@ -10,6 +10,10 @@ added ``loopback_only`` (the fault-injection control port) exist for loopback cl
 Services run under ``lock``, the same re-entrant lock the clock holds while it executes a PLC
 cycle, so ADS reads and writes happen between cycles and notifications are sampled at cycle
 boundaries (``after_cycle``; their frames are sent after the lock is released).
+Reads (command 2) and sum reads (0xF080) on port 851, what clients poll thousands of times a
+second, are served straight from the frame's bytes: one unpack of the AMS header, the read
+under the lock, one pack of the answer (``_on_frame``); every other packet is decoded into
+records first.
 
 Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
 answer (on the client's own reader thread, never on the clock).

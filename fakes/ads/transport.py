@@ -6,7 +6,9 @@ AMS packet (header and data, as bytes) to the frame handler and sends its answer
 writer that drains a bounded send queue of notification frames. The two take turns on the socket
 (one lock around ``sendall``); ``Connection.send`` only appends to the queue, and a client whose
 queue overflows (it reads too slowly) is disconnected and counted, so the PLC clock that
-produces notifications never waits for a client.
+produces notifications never waits for a client. Readers run at the PLC clock's fallback
+priority (``clock.raise_nice``): one that the OS preempts while holding the interpreter lock
+would hold up the PLC's next cycle.
 
 Careless and hostile clients (``TransportLimits``): a frame must be complete within
 ``frame_deadline_s`` of its first byte (a client dribbling a frame is closed); unfinished frames
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 
 import structlog
 
+from fakes.ads.clock import NICE_STEPS, raise_nice
 from fakes.ads.codec import (
     DEFAULT_MAX_FRAME_BYTES,
     FrameError,
@@ -205,6 +208,10 @@ class Connection:
         return bool(poller.poll(remaining_ms))
 
     def _read_loop(self) -> None:
+        # A reader that the OS preempts while it holds the interpreter lock keeps the PLC thread
+        # (which waits for that lock) from its cycle: at the PLC's fallback priority it gets
+        # back sooner on a busy machine. It sleeps in recv between requests.
+        raise_nice(NICE_STEPS)
         frame_started_ns: int | None = None
         budget, deframer, recv = self._budget, self._deframer, self._sock.recv
         try:

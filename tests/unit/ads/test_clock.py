@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import threading
 
 import pytest
@@ -104,3 +105,69 @@ def test_max_speed_yields_the_lock() -> None:
     gaps = [b - a for a, b in itertools.pairwise(sim.sleeps_at_ns)]
     assert len(sim.sleeps_at_ns) > 100
     assert max(gaps) <= MAX_MODE_YIELD_NS + 100_000 + 10_000
+
+
+def _os_grants_realtime() -> bool:
+    """Whether this process may give a thread SCHED_FIFO (probed on a throwaway thread)."""
+    granted: list[bool] = []
+
+    def probe() -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        except (OSError, AttributeError):
+            granted.append(False)
+        else:
+            granted.append(True)
+
+    thread = threading.Thread(target=probe)
+    thread.start()
+    thread.join()
+    return granted[0]
+
+
+def test_a_paced_real_time_clock_asks_for_the_realtime_policy() -> None:
+    seen: list[int] = []
+    sim = SimulatedTime()
+
+    def cycle() -> None:
+        seen.append(os.sched_getscheduler(0))
+        clock.stop()
+
+    clock = CycleClock(cycle, threading.RLock(), monotonic_ns=sim.monotonic_ns, sleep=sim.sleep)
+    clock.start()
+    assert clock._thread is not None
+    clock._thread.join(10.0)
+    granted = _os_grants_realtime()
+    assert clock.realtime is granted
+    assert seen == [os.SCHED_FIFO if granted else os.SCHED_OTHER]
+
+
+@pytest.mark.parametrize("speed", [math.inf, 60.0])
+def test_back_to_back_cycles_never_run_with_the_realtime_policy(speed: float) -> None:
+    clock, _ = _run_simulated({}, cycles=50, speed=speed)
+    assert clock.realtime is False
+
+
+def test_a_clock_that_resynchronises_gives_up_the_realtime_policy() -> None:
+    policies: list[int] = []
+    sim = SimulatedTime()
+    count = {"n": 0}
+
+    def cycle() -> None:
+        policies.append(os.sched_getscheduler(0))
+        sim.now_ns += 50_000_000 if count["n"] == 5 else 0  # one 50 ms cycle: a resync
+        count["n"] += 1
+        if count["n"] == 20:
+            clock.stop()
+
+    clock = CycleClock(
+        cycle, threading.RLock(), max_catch_up_cycles=10, monotonic_ns=sim.monotonic_ns,
+        sleep=sim.sleep,
+    )  # fmt: skip
+    clock.start()
+    assert clock._thread is not None
+    clock._thread.join(10.0)
+    assert clock.stats.skipped_resyncs == 1
+    assert clock.realtime is False
+    assert policies[-1] == os.SCHED_OTHER
+    assert policies[0] == (os.SCHED_FIFO if _os_grants_realtime() else os.SCHED_OTHER)
