@@ -26,6 +26,7 @@ status 2; ``--debug`` adds the traceback.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import signal
 import sys
@@ -179,6 +180,9 @@ def serve(args: argparse.Namespace) -> int:
     # The PLC clock thread must get the interpreter soon after its sleep ends, not after a busy
     # ADS reader thread's full 5 ms default slice: that lateness would be an overrun.
     sys.setswitchinterval(SWITCH_INTERVAL_S)
+    # The loaded program (millions of objects) is left out of the cyclic collector: its full
+    # passes over them held the interpreter, and so the PLC, for 0.3-0.6 s.
+    gc.freeze()
     stop = threading.Event()
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, lambda *_: stop.set())
