@@ -4,12 +4,13 @@ Run: ``python benchmarks/bench_ads.py [--seconds S]``. Prints one line per figur
 
 0. Against ``pyads.testserver`` (``--compare``, on by default): the served cell (``python -m
    fakes serve --speed realtime``, its PLC at 1 kHz) and pyads' test server (AdvancedHandler with
-   50 UDINTs), each in its own process, read by pyads in this one, one after the other in the
-   same run: reads by handle and sum reads of 50 variables per second and their ratio (goals
-   >= 1.5 and >= 1.0); then the PLC's on-time cycles with 10 clients reading as fast as they can
-   (goal >= 99.9 %), and its cycle rate while one connection asks for 10 000 subscriptions.
-   Also the servers' CPU time per request (beyond the fake's idle PLC work), which a loaded
-   machine disturbs less than the rates.
+   50 UDINTs), each in its own process, read by one pyads client process in the same run, in
+   turns of 0.25 s (so that the machine's load, shared with others, falls on both alike): reads
+   by handle and sum reads of 50 variables per second and their ratio (goals >= 1.5 and >= 1.0);
+   then the PLC's on-time cycles with 10 clients reading as fast as they can (goal >= 99.9 %),
+   and its cycle rate while one connection asks for 10 000 subscriptions. Also the servers' CPU
+   time per request (beyond the fake's idle PLC work), which a loaded machine disturbs less
+   than the rates, and the load average.
 
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
@@ -155,66 +156,79 @@ sys.stdin.read()
 
 _RATES = """
 import os, sys, time, pyads
-net_id, port, handle_name, seconds, names, server_pid = sys.argv[1:]
-plc = pyads.Connection(net_id, 851, "127.0.0.1:" + port)
-plc.open()
-names = names.split(",")
+seconds, window_s = float(sys.argv[1]), float(sys.argv[2])
+targets = []  # (net id, port, handle name, sum-read names, server pid)
+for spec in sys.argv[3:]:
+    net_id, port, handle_name, names, pid = spec.split(";")
+    plc = pyads.Connection(net_id, 851, "127.0.0.1:" + port)
+    plc.open()
+    targets.append((plc, handle_name, names.split(","), int(pid)))
 tick_s = 1 / os.sysconf("SC_CLK_TCK")
 
-def server_cpu_s():
-    with open(f"/proc/{server_pid}/stat") as f:
+def cpu_s(pid):
+    with open(f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) * tick_s  # utime + stime
 
-def rate(op):
-    op()
-    count, start, cpu = 0, time.perf_counter(), server_cpu_s()
-    while time.perf_counter() - start < float(seconds):
-        op()
-        count += 1
-    elapsed = time.perf_counter() - start
-    return count / elapsed, (server_cpu_s() - cpu) / elapsed
-
-cpu0, t0 = server_cpu_s(), time.perf_counter()
-time.sleep(1.0)
-idle = (server_cpu_s() - cpu0) / (time.perf_counter() - t0)  # the server's own work (the PLC)
-handle = plc.get_handle(handle_name)
-by_handle, load_handle = rate(lambda: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle))
-by_sum, load_sum = rate(lambda: plc.read_list_by_name(names))
-# server CPU per request beyond its idle work, in microseconds
-print(by_handle, by_sum, 1e6 * (load_handle - idle) / by_handle, 1e6 * (load_sum - idle) / by_sum)
+idle = []  # each server's own work (the fake's PLC), CPU seconds per second
+for _, _, _, pid in targets:
+    cpu0, t0 = cpu_s(pid), time.perf_counter()
+    time.sleep(1.0)
+    idle.append((cpu_s(pid) - cpu0) / (time.perf_counter() - t0))
+ops = []
+for plc, handle_name, names, _ in targets:
+    handle = plc.get_handle(handle_name)
+    ops.append((
+        lambda plc=plc, handle=handle: plc.read_by_name("", pyads.PLCTYPE_UDINT, handle=handle),
+        lambda plc=plc, names=names: plc.read_list_by_name(names),
+    ))
+# Windows alternate between the servers (and which goes first), so that a change in the
+# machine's load falls on both alike.
+count = [[0, 0] for _ in targets]
+busy_s = [[0.0, 0.0] for _ in targets]
+cpu = [[0.0, 0.0] for _ in targets]
+rounds = max(1, round(seconds / window_s))
+for r in range(rounds):
+    for kind in (0, 1):
+        order = range(len(targets)) if r % 2 == 0 else reversed(range(len(targets)))
+        for i in order:
+            op, pid = ops[i][kind], targets[i][3]
+            op()
+            n, start, cpu0 = 0, time.perf_counter(), cpu_s(pid)
+            while time.perf_counter() - start < window_s:
+                op()
+                n += 1
+            elapsed = time.perf_counter() - start
+            count[i][kind] += n
+            busy_s[i][kind] += elapsed
+            cpu[i][kind] += cpu_s(pid) - cpu0 - idle[i] * elapsed
+# per server: reads by handle/s, sum reads/s, and its CPU per request of each kind (us)
+for i in range(len(targets)):
+    rates = [count[i][k] / busy_s[i][k] for k in (0, 1)]
+    print(*rates, *(1e6 * cpu[i][k] / count[i][k] for k in (0, 1)))
 """
 
+Target = tuple[str, int, str, list[str], int]  # net id, port, handle name, sum names, pid
 
-def _rates(
-    net_id: str, port: int, handle_name: str, names: list[str], seconds: float, server_pid: int
-) -> list[float]:
-    """Reads by handle/s, sum reads/s of one pyads client in its own process, and the server's
-    CPU time per request of each kind (us, beyond what it spends idle)."""
+
+def _rates(targets: list[Target], seconds: float, window_s: float = 0.25) -> list[list[float]]:
+    """Per target: reads by handle/s and sum reads/s of one pyads client in its own process,
+    in windows of ``window_s`` taking turns between the targets, and the server's CPU time
+    per request of each kind (us, beyond what it spends idle)."""
+    specs = [
+        f"{net_id};{port};{handle};{','.join(names)};{pid}"
+        for net_id, port, handle, names, pid in targets
+    ]
     out = subprocess.run(
-        [sys.executable, "-c", _RATES, net_id, str(port), handle_name, str(seconds),
-         ",".join(names), str(server_pid)],
-        capture_output=True, text=True, timeout=seconds * 2 + 120, check=True,
+        [sys.executable, "-c", _RATES, str(seconds), str(window_s), *specs],
+        capture_output=True, text=True, timeout=seconds * 4 + 120, check=True,
     ).stdout  # fmt: skip
-    return [float(x) for x in out.split()]
+    return [[float(x) for x in line.split()] for line in out.splitlines()]
 
 
 def bench_compare(seconds: float) -> None:
     net_id = "5.77.9.1.1.1"
     proc, port = _serve(TARGETS["cell"][0], "realtime", net_id)
-    try:
-        plc = pyads.Connection(net_id, 851, f"127.0.0.1:{port}")
-        plc.open()
-        names = _cell_names(plc, 50)
-        plc.close()
-        fake_handle, fake_sum, fake_cpu_handle, fake_cpu_sum = _rates(
-            net_id, port, TARGETS["cell"][1], names, seconds, proc.pid
-        )
-        on_time = _on_time_with_clients(net_id, port, 10, seconds)
-        subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, seconds)
-    finally:
-        proc.terminate()
-        proc.wait(10)
     ts = subprocess.Popen(
         [sys.executable, "-c", _TESTSERVER], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL, text=True,
@@ -222,21 +236,39 @@ def bench_compare(seconds: float) -> None:
     assert ts.stdout is not None and ts.stdin is not None
     try:
         ts_port = int(ts.stdout.readline().split(":")[1])
+        plc = pyads.Connection(net_id, 851, f"127.0.0.1:{port}")
+        plc.open()
+        names = _cell_names(plc, 50)
+        plc.close()
         ref_names = [f"GVL.v{i}" for i in range(50)]
-        ts_handle, ts_sum, ts_cpu_handle, ts_cpu_sum = _rates(
-            "5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, seconds, ts.pid
+        fake, ref = _rates(
+            [
+                (net_id, port, TARGETS["cell"][1], names, proc.pid),
+                ("5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, ts.pid),
+            ],
+            seconds,
         )
-    finally:
         ts.stdin.close()
         ts.wait(10)
-    print(f"read by handle: fake {fake_handle:,.0f}/s, pyads.testserver {ts_handle:,.0f}/s, "
-          f"ratio {fake_handle / ts_handle:.2f} (goal >= 1.5)")  # fmt: skip
-    print(f"sum read of 50: fake {fake_sum:,.0f}/s, pyads.testserver {ts_sum:,.0f}/s, "
-          f"ratio {fake_sum / ts_sum:.2f} (goal >= 1.0)")  # fmt: skip
-    print(f"server CPU per read by handle: fake {fake_cpu_handle:.0f} us, "
-          f"pyads.testserver {ts_cpu_handle:.0f} us; per sum read of 50: fake "
-          f"{fake_cpu_sum:.0f} us, pyads.testserver {ts_cpu_sum:.0f} us")  # fmt: skip
-    print(f"PLC cycles on time with 10 clients reading flat out: {on_time:.3%} (goal >= 99.9 %)")
+        load = os.getloadavg()[0]
+        on_time = _on_time_with_clients(net_id, port, 10, seconds)
+        subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, seconds)
+    finally:
+        if ts.poll() is None:
+            ts.kill()
+        proc.terminate()
+        proc.wait(10)
+    print(f"(load average {load:.1f} on {os.cpu_count()} cores; each server read in turns "
+          f"of 0.25 s for {seconds:g} s per kind)")  # fmt: skip
+    print(f"read by handle: fake {fake[0]:,.0f}/s, pyads.testserver {ref[0]:,.0f}/s, "
+          f"ratio {fake[0] / ref[0]:.2f} (goal >= 1.5)")  # fmt: skip
+    print(f"sum read of 50: fake {fake[1]:,.0f}/s, pyads.testserver {ref[1]:,.0f}/s, "
+          f"ratio {fake[1] / ref[1]:.2f} (goal >= 1.0)")  # fmt: skip
+    print(f"server CPU per read by handle: fake {fake[2]:.0f} us, "
+          f"pyads.testserver {ref[2]:.0f} us; per sum read of 50: fake "
+          f"{fake[3]:.0f} us, pyads.testserver {ref[3]:.0f} us")  # fmt: skip
+    print(f"PLC cycles on time with 10 clients reading flat out: {on_time:.3%} (goal >= 99.9 %; "
+          f"load average {os.getloadavg()[0]:.1f})")  # fmt: skip
     print(f"PLC rate while one client asks for 10 000 subscriptions: {subscribed_hz:,.0f} Hz")
 
 
