@@ -31,7 +31,6 @@ from __future__ import annotations
 import struct
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -92,6 +91,8 @@ _IG_IO_LEN_LEN = struct.Struct("<IIII")
 # AMS/TCP header, AMS header, result and length of a read's answer: its data follows.
 _DATA_ANSWER = struct.Struct("<HI6sH6sHHHIIIII")
 _SUM_HEAD_BYTES = AMS_HEADER_SIZE + 16
+_READ = int(Command.READ)
+_FAST_COMMANDS = frozenset({_READ, int(Command.READ_WRITE)})
 _FAST_MIN_BYTES = AMS_HEADER_SIZE + 12
 _SERVED_COMMANDS = frozenset(
     c for c in Command if c not in (Command.INVALID, Command.DEVICE_NOTIFICATION)
@@ -241,7 +242,7 @@ class AdsServer:
             )
             if (
                 target_port == PORT_PLC
-                and (command == Command.READ or command == Command.READ_WRITE)
+                and command in _FAST_COMMANDS
                 and not flags & STATE_FLAG_RESPONSE
                 and length == len(body) - AMS_HEADER_SIZE
                 and target == self.net_id
@@ -262,26 +263,21 @@ class AdsServer:
 
     def _fast_read(self, conn: Connection, command: int, body: bytes) -> tuple[int, bytes | None]:
         """(ADS result, data) of a read or sum read; data None for any other request."""
-        if command == Command.READ:
-            if len(body) != AMS_HEADER_SIZE + 12:
-                return 0, None
-            ig, io, read_length = _IG_IO_LEN.unpack_from(body, AMS_HEADER_SIZE)
-            read = self.plc.read_range
-        else:
+        try:
+            if command == _READ:
+                if len(body) != AMS_HEADER_SIZE + 12:
+                    return 0, None
+                ig, io, read_length = _IG_IO_LEN.unpack_from(body, AMS_HEADER_SIZE)
+                with self.lock:
+                    return 0, self.plc.read_range(conn, ig, io, read_length)
             if len(body) < _SUM_HEAD_BYTES:
                 return 0, None
             ig, io, read_length, write_length = _IG_IO_LEN_LEN.unpack_from(body, AMS_HEADER_SIZE)
             if ig != ADSIGRP_SUMUP_READ or write_length != len(body) - _SUM_HEAD_BYTES:
                 return 0, None
             data = body[_SUM_HEAD_BYTES:]
-            sum_read = self.plc.sum_read
-            return self._locked_read(lambda: sum_read(conn, io, data, read_length), command)
-        return self._locked_read(lambda: read(conn, ig, io, read_length), command)
-
-    def _locked_read(self, read: Callable[[], bytes], command: int) -> tuple[int, bytes]:
-        try:
             with self.lock:
-                return 0, read()
+                return 0, self.plc.sum_read(conn, io, data, read_length)
         except Refused as exc:
             return exc.code, b""
         except Exception:
