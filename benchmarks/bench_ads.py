@@ -1,6 +1,7 @@
 """ADS fake target throughput: pyads round trips by handle, and loss-free notification rate.
 
-Run: ``python benchmarks/bench_ads.py [--seconds S]``. Prints one line per figure.
+Run: ``python benchmarks/bench_ads.py [--seconds S] [--compare-seconds S]``. Prints one line per
+figure.
 
 0. Against ``pyads.testserver`` (``--compare``, on by default): the served cell (``python -m
    fakes serve --speed realtime``, its PLC at 1 kHz) and pyads' test server (AdvancedHandler with
@@ -187,6 +188,7 @@ for plc, handle_name, names, _ in targets:
 count = [[0, 0] for _ in targets]
 busy_s = [[0.0, 0.0] for _ in targets]
 cpu = [[0.0, 0.0] for _ in targets]
+turns = [[[], []] for _ in targets]  # the rate of every turn
 rounds = max(1, round(seconds / window_s))
 for r in range(rounds):
     for kind in (0, 1):
@@ -200,12 +202,16 @@ for r in range(rounds):
                 n += 1
             elapsed = time.perf_counter() - start
             count[i][kind] += n
+            turns[i][kind].append(n / elapsed)
             busy_s[i][kind] += elapsed
             cpu[i][kind] += cpu_s(pid) - cpu0 - idle[i] * elapsed
 # per server: reads by handle/s, sum reads/s, and its CPU per request of each kind (us)
 for i in range(len(targets)):
     rates = [count[i][k] / busy_s[i][k] for k in (0, 1)]
     print(*rates, *(1e6 * cpu[i][k] / count[i][k] for k in (0, 1)))
+# the median over rounds of the first target's rate over the second's in the same round
+ratios = [sorted(a / b for a, b in zip(turns[0][k], turns[1][k])) for k in (0, 1)]
+print(*(r[len(r) // 2] for r in ratios))
 """
 
 Target = tuple[str, int, str, list[str], int]  # net id, port, handle name, sum names, pid
@@ -214,7 +220,8 @@ Target = tuple[str, int, str, list[str], int]  # net id, port, handle name, sum 
 def _rates(targets: list[Target], seconds: float, window_s: float = 0.25) -> list[list[float]]:
     """Per target: reads by handle/s and sum reads/s of one pyads client in its own process,
     in windows of ``window_s`` taking turns between the targets, and the server's CPU time
-    per request of each kind (us, beyond what it spends idle)."""
+    per request of each kind (us, beyond what it spends idle); last, the median over the rounds
+    of the first target's rate over the second's, of each kind."""
     specs = [
         f"{net_id};{port};{handle};{','.join(names)};{pid}"
         for net_id, port, handle, names, pid in targets
@@ -241,7 +248,7 @@ def bench_compare(seconds: float) -> None:
         names = _cell_names(plc, 50)
         plc.close()
         ref_names = [f"GVL.v{i}" for i in range(50)]
-        fake, ref = _rates(
+        fake, ref, medians = _rates(
             [
                 (net_id, port, TARGETS["cell"][1], names, proc.pid),
                 ("5.77.9.2.1.1", ts_port, "GVL.v0", ref_names, ts.pid),
@@ -252,18 +259,20 @@ def bench_compare(seconds: float) -> None:
         ts.wait(10)
         load = os.getloadavg()[0]
         on_time = _on_time_with_clients(net_id, port, 10, seconds)
-        subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, seconds)
+        subscribed_hz = _rate_with_subscriptions(net_id, port, 10_000, 3.0)
     finally:
         if ts.poll() is None:
             ts.kill()
         proc.terminate()
         proc.wait(10)
     print(f"(load average {load:.1f} on {os.cpu_count()} cores; each server read in turns "
-          f"of 0.25 s for {seconds:g} s per kind)")  # fmt: skip
+          f"of 0.25 s for {seconds:g} s per kind; then 10 clients for {seconds:g} s)")  # fmt: skip
     print(f"read by handle: fake {fake[0]:,.0f}/s, pyads.testserver {ref[0]:,.0f}/s, "
-          f"ratio {fake[0] / ref[0]:.2f} (goal >= 1.5)")  # fmt: skip
+          f"ratio {fake[0] / ref[0]:.2f} (goal >= 1.5; median of the rounds' ratios "
+          f"{medians[0]:.2f})")  # fmt: skip
     print(f"sum read of 50: fake {fake[1]:,.0f}/s, pyads.testserver {ref[1]:,.0f}/s, "
-          f"ratio {fake[1] / ref[1]:.2f} (goal >= 1.0)")  # fmt: skip
+          f"ratio {fake[1] / ref[1]:.2f} (goal >= 1.0; median of the rounds' ratios "
+          f"{medians[1]:.2f})")  # fmt: skip
     print(f"server CPU per read by handle: fake {fake[2]:.0f} us, "
           f"pyads.testserver {ref[2]:.0f} us; per sum read of 50: fake "
           f"{fake[3]:.0f} us, pyads.testserver {ref[3]:.0f} us")  # fmt: skip
@@ -386,12 +395,15 @@ def _symbol_address(client: Any) -> tuple[int, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument(
+        "--compare-seconds", type=float, default=8.0, help="per kind and server, in 0.25 s turns"
+    )
     parser.add_argument("--no-compare", action="store_true", help="skip the pyads.testserver part")
     parser.add_argument("--speeds", default="realtime,5,max")
     parser.add_argument("--targets", default="fixture,cell", help="fixture (small ST) and/or cell")
     args = parser.parse_args()
     if not args.no_compare:
-        bench_compare(args.seconds)
+        bench_compare(args.compare_seconds)
     bench_round_trips(args.seconds)
     for run, name in enumerate(args.targets.split(","), start=1):
         bench_notifications(args.seconds, args.speeds.split(","), name, run)
