@@ -14,6 +14,10 @@ Each cycle runs under ``lock`` (the ADS server's runtime lock). The clock knows 
 cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cycle function. A
 cycle may return a callable (the ADS hook's sending of notification frames): the clock runs it
 right after releasing the lock, before the next cycle, so clients are not kept waiting for it.
+
+Priority: a paced clock thread asks for the real-time policy (SCHED_FIFO, lowest level) where the
+OS grants it, as TwinCAT runs its PLC task on a real-time core, and gives it up when it falls so
+far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice steps up.
 """
 
 from __future__ import annotations
@@ -47,19 +51,48 @@ def parse_speed(text: str) -> float | None:
     return speed
 
 
-def _raise_thread_priority() -> None:
-    """Ask the OS to favour the calling (clock) thread by 10 nice steps, as a PLC task is
-    favoured over ADS.
+REALTIME_PRIORITY = 1  # the lowest SCHED_FIFO level: above every ordinary thread, below the OS's
+NICE_STEPS = 10  # the clock's priority without the real-time policy, and the ADS threads'
+MIN_REALTIME_PERIOD_NS = 500_000  # shorter wall periods run without the real-time policy
 
-    Linux takes a thread id for PRIO_PROCESS; lowering the nice value needs privileges, so a
-    refusal leaves the thread as it is (the clock still works, only less on time under load).
+
+def _raise_thread_priority(realtime: bool) -> bool:
+    """Favour the calling (clock) thread as a PLC task is favoured over ADS; True when it got
+    the real-time policy.
+
+    With ``realtime`` (a paced clock that sleeps most of its period, so takes little from
+    others) first SCHED_FIFO: the task then wakes on time however many clients keep the cores
+    busy (``serve`` also cuts the interpreter's switch interval, so that it gets the GIL from a
+    busy ADS thread within 0.2 ms). Otherwise, or without the privilege, 10 nice
+    steps above the process (also privileged when it means below 0); a refusal of both leaves
+    the thread as it is: the clock still works, only less on time under load.
     """
+    if realtime and hasattr(os, "sched_setscheduler"):
+        with contextlib.suppress(OSError):
+            policy = os.sched_param(REALTIME_PRIORITY)
+            os.sched_setscheduler(threading.get_native_id(), os.SCHED_FIFO, policy)
+            return True
+    raise_nice(NICE_STEPS)
+    return False
+
+
+def raise_nice(steps: int) -> None:
+    """Run the calling thread ``steps`` nice steps above its process where the OS allows it
+    (Linux takes a thread id for PRIO_PROCESS); relative, so that a cell started under ``nice``
+    stays below others."""
     if not hasattr(os, "setpriority"):
         return
     tid = threading.get_native_id()
     with contextlib.suppress(OSError):
-        # Relative to the process: a served cell started under ``nice`` stays below others.
-        os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - 10))
+        os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - steps))
+
+
+def _drop_realtime() -> None:
+    """Back to the ordinary policy: a task that cannot keep its period would only starve the
+    machine with real-time priority."""
+    with contextlib.suppress(OSError):
+        os.sched_setscheduler(threading.get_native_id(), os.SCHED_OTHER, os.sched_param(0))
+    raise_nice(NICE_STEPS)
 
 
 @dataclass
@@ -94,6 +127,7 @@ class CycleClock:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
+        self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
 
     @property
     def stepped(self) -> bool:
@@ -127,9 +161,13 @@ class CycleClock:
             self._thread = None
 
     def _run(self) -> None:
-        _raise_thread_priority()
+        # Cycles back to back (max speed, or a wall period too short to sleep in) must not take
+        # a core for good with real-time priority.
+        paced = self.speed != math.inf
+        wall_period_ns = self.period_ns / self.speed if self.speed else 0.0
+        self.realtime = _raise_thread_priority(paced and wall_period_ns >= MIN_REALTIME_PERIOD_NS)
         try:
-            if self.speed == math.inf:
+            if not paced:
                 self._run_max()
             else:
                 assert self.speed is not None
@@ -166,6 +204,9 @@ class CycleClock:
                 if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
                     self.stats.skipped_resyncs += 1
                     start_ns, k = now_ns, 0
+                    if self.realtime:
+                        _drop_realtime()
+                        self.realtime = False
             self._run_cycle()
             k += 1
             if self._now_ns() > start_ns + k * wall_period_ns:
