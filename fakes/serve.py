@@ -16,6 +16,7 @@ the cell method of that name.
 
 from __future__ import annotations
 
+import gc
 import tempfile
 import threading
 from collections.abc import Callable
@@ -266,6 +267,13 @@ class CellService:
             if self._explicit_faults is None:
                 self._fault_target = _faults_of(target)
             self.server.load(target.image)
+        # `serve` freezes the loaded program out of the cyclic collector; the old program's
+        # cycles are collected once now, while the system still reads INIT, then frozen again.
+        if gc.get_freeze_count():
+            gc.unfreeze()
+            gc.collect()
+            gc.freeze()
+        with self.server.lock:
             self.server.system.state = AdsState.RUN
             self.reloads += 1
             self.reload_error = None
