@@ -145,6 +145,37 @@ def run_unit_tests(m: Mutant, scratch: Path, cpu_s: float) -> tuple[str, str]:
     return verdict
 
 
+class _MemoParser:
+    """blark's parser with a memo of its trees by section text: a mutant changes one section of
+    one file, so a child re-parses only that section (blark needs 5 s for a large POU whole)."""
+
+    def __init__(self, parser: Any) -> None:
+        self._parser = parser
+        self._trees: dict[tuple[str, str | None], Any] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._parser, name)
+
+    def parse(self, text: str, start: str | None = None) -> Any:
+        key = (text, start)
+        if key not in self._trees:
+            self._trees[key] = self._parser.parse(text, start=start)  # raises: nothing stored
+        return self._trees[key]
+
+
+def prime_section_memo(files: list[Path]) -> None:
+    """Parse the files to be mutated once, section by section, so that forked children find
+    every unmutated section in the memo (the trees are read, never changed, downstream)."""
+    import blark.parse as bparse
+
+    from fakes.softplc import project
+
+    memo = _MemoParser(bparse.get_parser())
+    bparse.get_parser = lambda: memo  # parse_source_code looks it up at each call
+    for f in files:
+        project._parse_object_file(f)
+
+
 def warm_up() -> None:
     """Load and test the unmutated project once: the parsed files stay in memory for the forked
     children, and a baseline that fails makes every verdict meaningless."""
@@ -307,6 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     (scratch / "st").mkdir(parents=True, exist_ok=True)
     t0 = time.monotonic()
     warm_up()
+    prime_section_memo(sorted({m.file for m in todo if m.ident not in known}))
     outcomes: list[Outcome] = []
     journal = args.report.with_suffix(".jsonl")  # verdicts as they come: a stopped run resumes
     done_before = _read_journal(journal) if args.resume else {}
