@@ -5,7 +5,7 @@ from __future__ import annotations
 import socket
 import struct
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 
@@ -31,6 +31,7 @@ from fakes.serve import CellService
 from tests.integration.ads.conftest import DoubleTarget, next_net_id
 from tests.integration.ads.rawclient import SOURCE_NET_ID, SOURCE_PORT, RawClient
 from tests.unit.ads.double import DoubleImage
+from tests.unit.ads.test_clock import SimulatedTime
 
 
 @pytest.fixture
@@ -167,17 +168,43 @@ def test_inject_cli_drop(served: CellService, capsys: pytest.CaptureFixture[str]
     victim.close()
 
 
+class PacedTarget(DoubleTarget):
+    """The double target, noting the time on the service clock's own time base at each cycle."""
+
+    def __init__(self, now_ns: Callable[[], int]) -> None:
+        super().__init__()
+        self._now_ns = now_ns
+        self.started_ns: list[int] = []
+
+    def step(self, cycles: int = 1) -> None:
+        self.started_ns.append(self._now_ns())
+        super().step(cycles)
+
+
 def test_stepped_target_service_runs_in_realtime() -> None:
-    # A paced clock never runs ahead of real time, however loaded the machine: 200 cycles of
-    # 1 ms take at least 0.2 s (less one period for the first cycle, which starts at once).
-    service = CellService(DoubleTarget(), net_id=next_net_id(), speed=1.0)
-    start = time.monotonic()
+    # The real-time service paces its target by its clock's time base. That base is simulated
+    # here (it moves only when the clock sleeps), so what the test sees does not depend on the
+    # machine's load: cycle k starts at k ms of it, never earlier (ahead of real time) and at
+    # most one sleep's grain later, and a client reads the target's counter meanwhile.
+    sim = SimulatedTime()
+    target = PacedTarget(sim.monotonic_ns)
+    service = CellService(target, net_id=next_net_id(), speed=1.0)
+    service.clock._now_ns, service.clock._sleep = sim.monotonic_ns, sim.sleep
     with service:
-        while service.clock.stats.cycles < 200 and time.monotonic() - start < 30.0:
-            time.sleep(0.01)
-        cycles, elapsed_s = service.clock.stats.cycles, time.monotonic() - start
-    assert cycles >= 200
-    assert elapsed_s >= (cycles - 1) * 0.001 * 0.95
+        client = RawClient(service.address, service.server.net_id_text)
+        try:
+            deadline = time.monotonic() + 60.0  # only against a hang: 200 cycles take no wait
+            while len(target.started_ns) < 200 and time.monotonic() < deadline:
+                time.sleep(0.001)
+            packet = client.request(851, Command.READ, ReadRequest(0x4040, 0, 4))
+        finally:
+            client.close()
+        started = target.started_ns[:200]
+    assert len(started) == 200
+    assert all(0 <= t - k * 1_000_000 <= 20_000 for k, t in enumerate(started)), started[:5]
+    assert service.clock.stats.overruns == 0 and service.clock.stats.skipped_resyncs == 0
+    error, data = decode_data_response(packet.data)
+    assert error == 0 and struct.unpack("<I", data)[0] >= 200  # GVL_Test.nCounter: one a cycle
 
 
 class FaultyTarget(DoubleTarget):

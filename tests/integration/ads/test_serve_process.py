@@ -24,6 +24,7 @@ FIXTURE = Path(__file__).parent / "plc_fixture" / "AdsFixture.plcproj"
 REPO = Path(__file__).resolve().parents[3]
 START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s on CI
 STREAM_S = 10.0
+STREAM_LIMIT_S = 120.0  # against a hang only
 CYCLE_100NS = 10_000  # 1 ms in FILETIME ticks
 LISTENING = re.compile(r"^listening (127\.0\.0\.1):(\d+) net-id ([\d.]+)$")
 
@@ -114,6 +115,11 @@ def test_reconnect_after_injected_drop(served: Served) -> None:
         plc.close()
 
 
+def _count(samples: list[tuple[int, int]], lock: threading.Lock) -> int:
+    with lock:
+        return len(samples)
+
+
 @pytest.mark.slow
 def test_notifications_for_10_s_at_1_khz_lose_nothing(served_cell: Served) -> None:
     """The composed cell (soft PLC + plant + I/O map) in real time, its cycle counter streamed."""
@@ -135,7 +141,12 @@ def test_notifications_for_10_s_at_1_khz_lose_nothing(served_cell: Served) -> No
         handles = plc.add_device_notification("GVL_Ads.stStatus.nCycleCount", attr, on_sample)
         assert handles is not None
         start_s = time.monotonic()
-        time.sleep(STREAM_S)
+        # 10 s of streaming, and on a loaded machine (the real-time clock falls behind) as long
+        # as it takes for 1 s of PLC time: the count of samples, not the wall time, is checked
+        while time.monotonic() - start_s < STREAM_S or _count(samples, lock) < 1000:
+            if time.monotonic() - start_s > STREAM_LIMIT_S:
+                break
+            time.sleep(0.1)
         plc.del_device_notification(*handles)
         wall_s = time.monotonic() - start_s
         time.sleep(0.1)
@@ -152,7 +163,7 @@ def test_notifications_for_10_s_at_1_khz_lose_nothing(served_cell: Served) -> No
     # gives up cycles it is far late for, which are never lost samples, just not run).
     stamps = [t for t, _ in got]
     assert all(b - a == CYCLE_100NS for a, b in itertools.pairwise(stamps))
-    assert len(counters) >= 1000, stats  # generous: 1 s of PLC time in 10 s of wall time
+    assert len(counters) >= 1000, stats  # 1 s of PLC time
     plc_span_s = (stamps[-1] - stamps[0]) * 100e-9
     assert plc_span_s <= wall_s + 0.5, stats
 

@@ -103,8 +103,12 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
         proc = start_cellctl("pass", *own.args, "--preset", own.preset, "--log", str(log),
                              "--json", "--dwell", "20")  # fmt: skip  # in contact until it stalls
         wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
+        before = own.inject("stats")["service_cycles"]
         own.inject("delay", "2500")  # every answer 2.5 s late: the supervisor's requests time out
-        time.sleep(1.0)
+        # the stall lasts 3 s of PLC time (longer than the ring and the heartbeat timeout),
+        # counted in the target's cycles, however slowly a loaded machine runs them
+        while own.inject("stats")["service_cycles"] - before < 3000:
+            pass  # each answer takes 2.5 s
         own.inject("delay", "0")
         out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
         assert proc.returncode == 1, err[-3000:]
