@@ -44,6 +44,7 @@ from typing import Any
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from scripts import st_reparse  # noqa: E402
 from scripts.st_mutants import DEFAULT_OPERATORS, OPERATORS, Mutant, enum_members, mutants  # noqa: E402
 
 PLC_SUBDIR = Path("plc") / "CellCtl" / "CellPlc"
@@ -145,33 +146,13 @@ def run_unit_tests(m: Mutant, scratch: Path, cpu_s: float) -> tuple[str, str]:
     return verdict
 
 
-class _MemoParser:
-    """blark's parser with a memo of its trees by section text: a mutant changes one section of
-    one file, so a child re-parses only that section (blark needs 5 s for a large POU whole)."""
-
-    def __init__(self, parser: Any) -> None:
-        self._parser = parser
-        self._trees: dict[tuple[str, str | None], Any] = {}
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._parser, name)
-
-    def parse(self, text: str, start: str | None = None) -> Any:
-        key = (text, start)
-        if key not in self._trees:
-            self._trees[key] = self._parser.parse(text, start=start)  # raises: nothing stored
-        return self._trees[key]
-
-
 def prime_section_memo(files: list[Path]) -> None:
-    """Parse the files to be mutated once, section by section, so that forked children find
-    every unmutated section in the memo (the trees are read, never changed, downstream)."""
-    import blark.parse as bparse
-
+    """Parse the files to be mutated once, section by section, through scripts/st_reparse.py's
+    memo: a forked child then re-parses only the statements around its edit (blark needs 5 s
+    for a large POU whole)."""
     from fakes.softplc import project
 
-    memo = _MemoParser(bparse.get_parser())
-    bparse.get_parser = lambda: memo  # parse_source_code looks it up at each call
+    st_reparse.install()
     for f in files:
         project._parse_object_file(f)
 
