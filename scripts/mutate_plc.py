@@ -241,10 +241,14 @@ def survivor_line(o: Outcome) -> str:
     return describe(o.mutant)
 
 
-def write_report(path: Path, outcomes: list[Outcome], argv: list[str], elapsed_s: float) -> None:
+def write_report(
+    path: Path, outcomes: list[Outcome], argv: list[str], elapsed_s: float, not_run: int = 0
+) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     command = f"`python scripts/mutate_plc.py {' '.join(argv)}`"
-    body = ["# ST mutation run", "", f"{command}, {len(outcomes)} mutants in {elapsed_s:.0f} s", "",
+    left = f" ({not_run} more not run: --stop-after)" if not_run else ""
+    head = f"{command}, {len(outcomes)} mutants in {elapsed_s:.0f} s{left}"
+    body = ["# ST mutation run", "", head, "",
             "```", *score_lines(outcomes), "```", "", "## Survivors", ""]  # fmt: skip
     body += [f"- {survivor_line(o)}" for o in outcomes if o.verdict == "survived"] or ["none"]
     unknown = [f"- {survivor_line(o)}: {o.by}" for o in outcomes if o.verdict == "unknown"]
@@ -282,6 +286,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", nargs="*", help="the mutants with these IDs (as the report lists)")
     ap.add_argument("--shard", default="", help="K/N: every N-th mutant from the K-th (0-based)")
     ap.add_argument("--resume", action="store_true", help="reuse the verdicts of a stopped run")
+    ap.add_argument(
+        "--shuffle",
+        type=int,
+        default=None,
+        metavar="SEED",
+        help="test in a random order: a run stopped early is a random sample",
+    )
+    ap.add_argument(
+        "--stop-after",
+        type=float,
+        default=0.0,
+        metavar="MIN",
+        help="take no new mutant after MIN minutes; report what ran (0: no limit)",
+    )
     ap.add_argument("--list", action="store_true", help="list the mutants and stop")
     args = ap.parse_args(argv)
     ops = tuple(o.strip() for o in args.ops.split(",") if o.strip())
@@ -311,6 +329,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mutate_plc: --shard {args.shard}: give K/N with 0 <= K < N", file=sys.stderr)
             return 2
         todo = todo[int(k) :: int(n)]
+    if args.shuffle is not None:
+        random.Random(args.shuffle).shuffle(todo)
     if args.list:
         for m in todo:
             print(describe(m))
@@ -325,7 +345,17 @@ def main(argv: list[str] | None = None) -> int:
     done_before = _read_journal(journal) if args.resume else {}
     if not args.resume:
         journal.unlink(missing_ok=True)
+    not_run = 0
     for k, m in enumerate(todo, 1):
+        if args.stop_after and time.monotonic() - t0 > 60.0 * args.stop_after:
+            for r in todo[k - 1 :]:  # what needs no run is still counted
+                if r.ident in known:
+                    outcomes.append(Outcome(r, "equivalent", known[r.ident]))
+                elif r.ident in done_before:
+                    outcomes.append(Outcome(r, *done_before[r.ident]))
+                else:
+                    not_run += 1
+            break
         if m.ident in known:
             outcomes.append(Outcome(m, "equivalent", known[m.ident]))
             continue
@@ -352,7 +382,11 @@ def main(argv: list[str] | None = None) -> int:
             print(survivor_line(o))
     for line in score_lines(outcomes):
         print(line)
-    write_report(args.report, outcomes, argv if argv is not None else sys.argv[1:], elapsed)
+    write_report(
+        args.report, outcomes, argv if argv is not None else sys.argv[1:], elapsed, not_run
+    )
+    if not_run:
+        print(f"{not_run} mutants not run (--stop-after): run again with --resume for them")
     print(f"{len(outcomes)} mutants in {elapsed:.0f} s; report: {args.report}")
     return 0
 
