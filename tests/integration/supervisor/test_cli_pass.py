@@ -127,7 +127,8 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
 
 def test_ctrl_c_retracts_and_closes_the_log(cell: Cell, tmp_path: Path) -> None:
     log = tmp_path / "ctrlc.mcap"
-    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json")
+    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json",
+                         "--dwell", "20")  # fmt: skip  # in contact until the signal, however late
     wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
