@@ -25,7 +25,8 @@ async function main() {
     let sub;
     client
       .subscribeValue("GVL_Fx.nCounter", (data) => {
-        counts.push(data.value);
+        // the first three: more may come before the unsubscription is through
+        if (counts.length < 3) counts.push(data.value);
         if (counts.length === 3) resolve(sub);
       }, 10, true)
       .then((s) => { sub = s; if (counts.length >= 3) resolve(sub); })
