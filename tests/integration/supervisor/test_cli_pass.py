@@ -65,14 +65,19 @@ def test_a_pass_in_real_time_loses_nothing_and_meets_the_targets(
     assert p["contact_time_s"] == pytest.approx(r["contact_time_s"], abs=1e-3)
 
 
-def test_a_pass_against_a_ten_times_faster_cell_loses_nothing(tmp_path: Path) -> None:
+def test_a_pass_against_a_ten_times_faster_cell_accounts_for_every_sample(tmp_path: Path) -> None:
+    # Whether the supervisor keeps up with 10 kHz depends on the machine's load: that figure is
+    # benchmarks/bench_stream.py's. What must hold however loaded: the pass ends normally and
+    # every cycle is either in the log or counted as lost.
     fast = serve("--speed", "10")
     try:
         log = tmp_path / "fast.mcap"
         # 0.5 s of PLC time is 50 ms here: give a loaded test machine the real-time margin
         r = run_pass(fast, log, "--set", "fHeartbeatTimeout=5")
-        assert (r["state"], r["fault"], r["lost"]) == ("IDLE", None, 0)
-        assert_every_sample(log, r)
+        assert (r["state"], r["fault"]) == ("IDLE", None)
+        cycles = read_log(log).samples["cycle"].astype("int64")
+        assert len(cycles) == r["samples"] and (cycles[1:] > cycles[:-1]).all()
+        assert int(cycles[-1] - cycles[0] + 1) == r["samples"] + r["lost"]
     finally:
         fast.stop()
 
@@ -103,8 +108,12 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
         proc = start_cellctl("pass", *own.args, "--preset", own.preset, "--log", str(log),
                              "--json", "--dwell", "20")  # fmt: skip  # in contact until it stalls
         wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
+        before = own.inject("stats")["service_cycles"]
         own.inject("delay", "2500")  # every answer 2.5 s late: the supervisor's requests time out
-        time.sleep(1.0)
+        # the stall lasts 3 s of PLC time (longer than the ring and the heartbeat timeout),
+        # counted in the target's cycles, however slowly a loaded machine runs them
+        while own.inject("stats")["service_cycles"] - before < 3000:
+            pass  # each answer takes 2.5 s
         own.inject("delay", "0")
         out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
         assert proc.returncode == 1, err[-3000:]
@@ -123,7 +132,8 @@ def test_a_stalled_link_ends_the_pass_safely_with_the_gap_counted(tmp_path: Path
 
 def test_ctrl_c_retracts_and_closes_the_log(cell: Cell, tmp_path: Path) -> None:
     log = tmp_path / "ctrlc.mcap"
-    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json")
+    proc = start_cellctl("pass", *cell.args, "--preset", cell.preset, "--log", str(log), "--json",
+                         "--dwell", "20")  # fmt: skip  # in contact until the signal, however late
     wait_for_line(proc, r"state APPROACH -> CONTACT", 60)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=PASS_TIMEOUT_S)
