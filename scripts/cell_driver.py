@@ -26,6 +26,7 @@ from cellctl.contract import CellClient, ContractError
 from cellctl.declarations import load_declarations
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import SampleStream
+from drivers.ads_symbols import Location
 from fakes.cell import Cell
 
 REPO = Path(__file__).resolve().parent.parent
@@ -140,6 +141,34 @@ def new_cell(
         scenario["surface_normal"] = list(surface_normal)
     sim = {"plant": plant, "scenario": scenario, "plc_project": str(PLC_PROJECT), "io_map": IO_MAP}
     return Cell.from_config(sim, base_dir=CONFIG_DIR, runtime=take_fresh_runtime())
+
+
+class ImageIO:
+    """The cell by name (``read``/``write``) and its PLC's memory image by byte range.
+
+    The supervisor reads the sample ring over ADS as byte ranges of the symbol's area, decoded
+    with numpy from the declared layout (``cellctl.stream``). Through the soft PLC's memory image
+    (what the fake ADS server serves) the in-process cell takes the same path: one serialisation
+    of the ring's range, not one read by name per sample, and the declared layout (``plc/``'s
+    declarations) is checked against the image's own.
+    """
+
+    def __init__(self, cell: Cell, image: Any) -> None:
+        self.cell = cell
+        self._image = image  # fakes.softplc.image.MemoryImage
+
+    def read(self, name: str) -> Any:
+        return self.cell.read(name)
+
+    def write(self, name: str, value: Any) -> None:
+        self.cell.write(name, value)
+
+    def locate(self, name: str) -> Location:
+        s = self._image.lookup(name)
+        return Location(s.index_group, s.index_offset, s.size, s.type_name)
+
+    def sum_read_bytes(self, requests: list[tuple[int, int, int]]) -> list[bytes]:
+        return [bytes(self._image.read_bytes(g, o, n)) for g, o, n in requests]
 
 
 @dataclass
@@ -257,7 +286,9 @@ class CellDriver:
     # ---- samples -----------------------------------------------------------------------------
     def start_recording(self) -> None:
         """Keep every sample written from now on."""
-        self._stream = SampleStream(self.cell, self.types)
+        image = getattr(self.cell.runtime, "image", None)
+        io = ImageIO(self.cell, image) if image is not None else self.cell
+        self._stream = SampleStream(io, self.types)
         self._stream.start()
         self._batches = []
 
@@ -301,6 +332,7 @@ __all__ = [
     "PRESETS_DIR",
     "CellDriveError",
     "CellDriver",
+    "ImageIO",
     "Recording",
     "load_preset",
     "new_cell",
