@@ -15,6 +15,7 @@ from fakes.softplc.model import (
     ReferenceType,
     StringType,
 )
+from fakes.softplc.operators import once, pure
 from fakes.softplc.typesys import (
     BOOL,
     DINT,
@@ -88,7 +89,11 @@ def _math(name: str) -> Handler:
         _nargs(g, args, 1, node, name)
         _num_arg(g, args[0], node, name)
         t = _float_type(args[0])
-        code = f"{_MATH[name]}({args[0].code})"
+        if name == "SQRT":  # _sqrt inline: NaN below zero, as TwinCAT's SQRT gives
+            first, x = once(g.ctx, args[0].code, pure(args[0].code))
+            code = f"(_msqrt({x}) if {first} >= 0 else _nan)"
+        else:
+            code = f"{_MATH[name]}({args[0].code})"
         return Ex(f"_f32({code})" if t is REAL else code, t)
 
     return h
@@ -146,12 +151,25 @@ def _minmax(g: ExprGen, args: list[Ex], node: Any) -> Ex:
         raise g.err(node, "MIN/MAX need at least two arguments", "")
     t = _common(g, args, node, "MIN/MAX")
     fn = "min" if "MIN" in str(node.name).upper() else "max"
+    if len(args) == 2:
+        code = _min_max(g, fn, args[0].code, args[1].code)
+    else:
+        code = f"{fn}({', '.join(a.code for a in args)})"
     return Ex(
-        f"{fn}({', '.join(a.code for a in args)})",
+        code,
         t,
         lit=all(a.lit for a in args),
         exact=all(a.exact for a in args),
     )
+
+
+def _min_max(g: ExprGen, fn: str, a: str, b: str) -> str:
+    """``min(a, b)`` / ``max(a, b)`` inline, deciding as the builtins do: max is b exactly when
+    a < b (so a NaN a stays), min is b exactly when a > b; a is evaluated before b, each once."""
+    reuse = pure(a) and pure(b)
+    a1, a2 = once(g.ctx, a, reuse)
+    b1, b2 = once(g.ctx, b, reuse)
+    return f"({b2} if {a1} {'>' if fn == 'min' else '<'} {b1} else {a2})"
 
 
 @builtin("LIMIT")
@@ -159,7 +177,8 @@ def _limit(g: ExprGen, args: list[Ex], node: Any) -> Ex:
     _nargs(g, args, 3, node, "LIMIT")
     mn, val, mx = args
     t = _common(g, args, node, "LIMIT")
-    return Ex(f"min(max({val.code}, {mn.code}), {mx.code})", t, exact=all(a.exact for a in args))
+    code = _min_max(g, "min", _min_max(g, "max", val.code, mn.code), mx.code)
+    return Ex(code, t, exact=all(a.exact for a in args))
 
 
 @builtin("SEL")

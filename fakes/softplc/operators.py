@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from keyword import kwlist
 from typing import TYPE_CHECKING, Any, cast
 
 from fakes.softplc.f32 import round_f32
@@ -37,6 +38,26 @@ if TYPE_CHECKING:
 
 # a name, attribute chain or constant subscript: cheap and side-effect free to evaluate twice
 _SIMPLE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z_][A-Za-z0-9_]*|\[\d+\])*")
+_NUMBER = re.compile(r"-?\d+\.?\d*(?:e[-+]?\d+)?")
+_CALL = re.compile(r"([A-Za-z_][A-Za-z0-9_.]*)\s*\(")
+# runtime helpers that only compute a value from their arguments (no state, no fault)
+_PURE_CALLS = frozenset({"abs", "float", "min", "max", "_f32", "_msqrt", "_fdiv"} | set(kwlist))
+
+
+def pure(code: str) -> bool:
+    """Whether generated code calls nothing that could change state: evaluating it before or
+    after other pure code gives the same values (only reads, arithmetic, pure helpers)."""
+    return all(m.group(1) in _PURE_CALLS for m in _CALL.finditer(code))
+
+
+def once(ctx: FnCtx, code: str, reuse: bool) -> tuple[str, str]:
+    """(first use, later uses) of a value needed twice in one expression: the code itself for a
+    name, attribute chain or number when ``reuse`` allows evaluating it again, else a temporary
+    bound with ``:=`` at the first use (generated code is always inside a function)."""
+    if _NUMBER.fullmatch(code) or (reuse and _SIMPLE.fullmatch(code)):
+        return code, code
+    tmp = ctx.new_tmp("v")
+    return f"({tmp} := {code})", tmp
 
 
 class OperatorMixin:
@@ -245,11 +266,13 @@ class OperatorMixin:
                 if b.const is not NOCONST and b.const != 0:
                     code = f"({ca} / {cb})"
                 else:
-                    code = (
-                        f"({ca} / {cb} if {cb} else _fdiv({ca}, {cb}))"
-                        if _SIMPLE.fullmatch(cb)
-                        else f"_fdiv({ca}, {cb})"
-                    )
+                    if _SIMPLE.fullmatch(cb):
+                        code = f"({ca} / {cb} if {cb} else _fdiv({ca}, {cb}))"
+                    elif pure(ca) and pure(cb):  # evaluated in either order, same values
+                        first, tb = once(self.ctx, cb, False)
+                        code = f"({ca} / {tb} if {first} else _fdiv({ca}, {tb}))"
+                    else:
+                        code = f"_fdiv({ca}, {cb})"
             else:
                 code = f"({ca} {op} {cb})"
             if t is REAL:  # single precision: every operation rounds, as the FPU's SSE path does

@@ -187,6 +187,10 @@ def _sqrt(x: float) -> float:
     return math.sqrt(x) if x >= 0 else math.nan
 
 
+_msqrt = math.sqrt  # SQRT inline (builtins): (_msqrt(x) if x >= 0 else _nan)
+_nan = math.nan
+
+
 def _exp(x: float) -> float:
     try:
         return math.exp(x)

@@ -351,6 +351,9 @@ class StmtGen(ExprGen):
         out: list[Line] = []
         var = ctl.decl
         is_local = bool(ctl.extra.get("local"))
+        unrolled = self.unrolled_for(s, ctl, start, stop, st, line, depth)
+        if unrolled is not None:
+            return unrolled
         loop_var = ctl.code if is_local else self.ctx.new_tmp("i")
         s_tmp, e_tmp = self.ctx.new_tmp("s"), self.ctx.new_tmp("e")
         out.append((depth, f"{s_tmp} = {a}", line))
@@ -386,6 +389,50 @@ class StmtGen(ExprGen):
         out.append((depth + 2, ctl.store.format(final), line))  # type: ignore[union-attr]
         return out
 
+    def unrolled_for(self, s: Any, ctl: Ex, start: Ex, stop: Ex, st: int, line: int,
+                     depth: int) -> list[Line] | None:  # fmt: skip
+        """A short FOR loop with constant bounds as straight-line code, or None.
+
+        The body is generated once per counter value with the counter as a literal (Python
+        folds ``arr[(2 - 1)]`` to ``arr[1]``); the counter variable is stored before each pass
+        and ends one step past the last value, exactly as the loop leaves it. Only for loops
+        ``fast_for`` may run (nothing else can change the counter) without EXIT or CONTINUE.
+        """
+        from fakes.softplc.typesys import coerce as _coerce
+
+        var = ctl.decl
+        rng = value_range(var.type) if var is not None else None
+        if var is None or rng is None or start.const is NOCONST or stop.const is NOCONST:
+            return None
+        first, last = int(start.const), int(stop.const)
+        values = list(range(first, last + (1 if st > 0 else -1), st))
+        if len(values) > _UNROLL_MAX or not rng[0] <= first <= rng[1] or _has_exit(s.statements):
+            return None
+        if values and not rng[0] <= values[-1] <= rng[1]:
+            return None
+        store = ctl.store
+        assert store is not None
+        out: list[Line] = [(depth, store.format(repr(first)), line)]
+        saved = self.ctx.counters.get(id(var))
+        self.ctx.loops.append({})
+        try:
+            for i, k in enumerate(values):
+                if i:
+                    out.append((depth, store.format(repr(k)), line))
+                self.ctx.counters[id(var)] = (repr(k), k, k)
+                out.extend(self.block(s.statements, depth))
+        finally:
+            self.ctx.loops.pop()
+            if saved is None:
+                self.ctx.counters.pop(id(var), None)
+            else:
+                self.ctx.counters[id(var)] = saved
+        if values:
+            final = _coerce(Ex(f"{values[-1]} + {st}", var.type, exact=False), var.type,
+                            self.loc(s), "FOR counter", self.pc.pous)  # fmt: skip
+            out.append((depth, store.format(final), line))
+        return out
+
     def while_stmt(self, s: Any, depth: int, line: int) -> list[Line]:
         out = self._flush(depth, line)
         c = self.cond(s.expression)
@@ -419,6 +466,21 @@ class StmtGen(ExprGen):
             self.ctx.loops.pop()
         out.extend(tabbed(depth + 1, p, line) for p in check)
         return out
+
+
+_UNROLL_MAX = 4  # passes of a constant FOR loop generated as straight-line code (3-vectors)
+
+
+def _has_exit(node: Any) -> bool:
+    """Whether an EXIT or CONTINUE occurs anywhere in the statements (nested loops included)."""
+    if isinstance(node, list):
+        return any(_has_exit(x) for x in node)
+    if isinstance(node, (tf.ExitStatement, tf.ContinueStatement)):
+        return True
+    fields = getattr(node, "__dataclass_fields__", None)
+    if fields is None:
+        return False
+    return any(_has_exit(getattr(node, f)) for f in fields if f != "meta")
 
 
 __all__ = ["BOOL", "Line", "PouType", "StmtGen", "assign_template"]
