@@ -212,7 +212,16 @@ class Drive:
             self._state_machine()
             stable = self.state is key[2] and self.state not in _TRANSIENT
             self._settled = key if stable else None
-        target = self._servo_target()
+        # the servo's target this cycle, before the transport delay [m/s]
+        self._warning = False
+        if self.state is not DriveState.OPERATION_ENABLED or self._mode_display != MODE_CSV:
+            target = 0.0
+        else:
+            target = cmd.target_velocity * self._m_per_increment
+            limit = self.params.velocity_limit_m_per_s
+            if limit is not None and abs(target) > limit:
+                self._warning = True
+                target = math.copysign(limit, target)
         line = self._delay_line
         if len(line) == 1:
             target, line[0] = line[0], target
@@ -230,18 +239,6 @@ class Drive:
             return  # at rest and the feedback already shows this state: nothing changes
         self._integrate(target, dt_s)
         self._update_feedback()
-
-    def _servo_target(self) -> float:
-        """Velocity the servo loop is asked for this cycle, before the transport delay [m/s]."""
-        self._warning = False
-        if self.state is not DriveState.OPERATION_ENABLED or self._mode_display != MODE_CSV:
-            return 0.0
-        target = self.command.target_velocity * self._m_per_increment
-        limit = self.params.velocity_limit_m_per_s
-        if limit is not None and abs(target) > limit:
-            self._warning = True
-            target = math.copysign(limit, target)
-        return target
 
     def _integrate(self, target_m_per_s: float, dt_s: float) -> None:
         p = self.params
@@ -267,15 +264,24 @@ class Drive:
             self._check_limits(target_m_per_s)
             return
         a_max = p.accel_limit_m_per_s2
-        for _ in range(p.substeps):
-            # Exact lag solution over a sub-step with constant input: v -> u + (v - u) e^(-h/tau).
-            v_next = target_m_per_s + (v - target_m_per_s) * decay
-            if a_max is not None and abs(v_next - v) > a_max * h:
-                v_next = v + math.copysign(a_max * h, v_next - v)
-                x += 0.5 * (v + v_next) * h
-            else:
-                x += target_m_per_s * h + (v - v_next) * tau
-            v = v_next
+        u = target_m_per_s
+        uh = u * h  # the same product every sub-step: computed once, the same bits
+        # Exact lag solution over a sub-step with constant input: v -> u + (v - u) e^(-h/tau).
+        if a_max is None:
+            for _ in range(p.substeps):
+                v_next = u + (v - u) * decay
+                x += uh + (v - v_next) * tau
+                v = v_next
+        else:
+            dv_max = a_max * h
+            for _ in range(p.substeps):
+                v_next = u + (v - u) * decay
+                if abs(v_next - v) > dv_max:
+                    v_next = v + math.copysign(dv_max, v_next - v)
+                    x += 0.5 * (v + v_next) * h
+                else:
+                    x += uh + (v - v_next) * tau
+                v = v_next
         if abs(v - target_m_per_s) < _VELOCITY_SNAP_M_PER_S:
             v = target_m_per_s  # settled: later cycles take the steady-state path
         self.position_m = x

@@ -107,18 +107,18 @@ class Plant:
             if delay is not None and self._estop_elapsed_s >= delay:
                 for d in self.drives:
                     d.power_ok = False
-        v0 = self.velocity_m_per_s
-        for d in self.drives:
-            d.step(dt_s)
-        v1 = self.velocity_m_per_s
+        dx, dy, dz = self.drives
+        vx0, vy0, vz0 = dx.velocity_m_per_s, dy.velocity_m_per_s, dz.velocity_m_per_s
+        dx.step(dt_s)
+        dy.step(dt_s)
+        dz.step(dt_s)
+        vx, vy, vz = dx.velocity_m_per_s, dy.velocity_m_per_s, dz.velocity_m_per_s
         # the tool's mean acceleration over the cycle: the sensor reads its inertial force
-        self.tool_accel_m_per_s2 = (
-            (v1[0] - v0[0]) / dt_s,
-            (v1[1] - v0[1]) / dt_s,
-            (v1[2] - v0[2]) / dt_s,
-        )
-        self._sample_force()
-        self.sensor.step(dt_s, self.contact_force_n, self.tool_accel_m_per_s2)
+        accel = ((vx - vx0) / dt_s, (vy - vy0) / dt_s, (vz - vz0) / dt_s)
+        self.tool_accel_m_per_s2 = accel
+        force = self.surface.force((dx.position_m, dy.position_m, dz.position_m), (vx, vy, vz))
+        self.contact_force_n = force
+        self.sensor.step(dt_s, force, accel)
         self.outputs.estop_ok = not self._estop_pressed
         self.time_s += dt_s
         self.cycle_count += 1

@@ -81,13 +81,14 @@ class Surface:
     def force(self, pos_m: Vec3, vel_m_per_s: Vec3) -> Vec3:
         """Total force of the surface on the tool (normal reaction plus friction) [N]."""
         x, y, z = pos_m
-        d = -self.distance_m(x, y, z)
+        nx, ny, nz = self.normal
+        px, py, pz = self.point_m
+        d = -(nx * (x - px) + ny * (y - py) + nz * (z - pz))  # -distance_m(x, y, z), inline
         self.penetration_m = d
-        fn = self.normal_force(d)
+        fn = 0.0 if d <= 0.0 else self.normal_force(d)
         self.normal_force_n = fn
         if fn == 0.0:
             return (0.0, 0.0, 0.0)
-        nx, ny, nz = self.normal
         fx, fy, fz = fn * nx, fn * ny, fn * nz
         mu = self.friction_mu
         if mu > 0.0:
