@@ -1,22 +1,27 @@
 """Real-time factor of the simulated cell: the full PLC program + plant + I/O map, one core.
 
-    python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell] [--cold]
+    python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell] [--cold] [--profile N]
 
 Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
 (a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold, (c) the same
-with every sample read out of the PLC's ring buffer as a supervisor does. The real-time
+with every sample read out of the PLC's ring buffer as a supervisor does (byte ranges of the
+memory image, decoded with the declared layout, as over ADS). The real-time
 factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task), and
 also simulated time / this process's CPU time: what one core does whatever else the machine runs
 (target for the pass with sample readout: >= 50x). Prints one line per phase and a JSON summary.
 ``--cold`` first times a cold load of plc/ in a fresh process with an empty parse cache (a temp
 dir), as on a new machine or CI job: wall and CPU seconds (target: <= 10 s on 2 cores).
+``--profile N`` then runs phase (c) again under cProfile and prints its N most expensive functions
+(own time per cycle, calls per cycle; profiling inflates the times, the ranking is what counts).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
 import os
+import pstats
 import sys
 import time
 from pathlib import Path
@@ -38,11 +43,42 @@ def _timed(drv: CellDriver, seconds: float, phase: str) -> tuple[float, float]:
     return cycles * drv.cell.cycle_s, wall_s
 
 
+def _armed_recording(plant: str) -> CellDriver:
+    drv = CellDriver(new_cell(plant, 0.0, 19163.0))
+    drv.commit_params({**load_preset(f"guarded-{plant}"), "fTraverseLength": 0.0})
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv.start_recording()
+    drv.request("START_PASS")
+    return drv
+
+
+def _profile(plant: str, seconds: float, top: int) -> None:
+    """Phase (c) under cProfile: the ``top`` functions by own time, per cycle."""
+    drv = _armed_recording(plant)
+    cycles = round(seconds / drv.cell.cycle_s)
+    prof = cProfile.Profile()
+    prof.runcall(drv.step, cycles)
+    stats = pstats.Stats(prof)
+    table = stats.stats  # type: ignore[attr-defined]
+    rows = sorted(table.items(), key=lambda kv: kv[1][2], reverse=True)
+    total_calls = sum(v[1] for _k, v in rows)
+    print(
+        f"profile of the pass + sample readout ({cycles} cycles, "
+        f"{total_calls / cycles:.0f} calls per cycle), own time per cycle (profiled):"
+    )
+    for (file, line, fn), (_cc, ncalls, tottime, _ct, _callers) in rows[:top]:
+        where = f"{Path(file).name}:{line}" if file.startswith("/") else f"{file}:{line}"
+        print(f"  {tottime / cycles * 1e6:7.2f} us  {ncalls / cycles:6.2f} calls  {fn} ({where})")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per phase")
     ap.add_argument("--plant", default="fast-cell")
     ap.add_argument("--cold", action="store_true", help="also time a cold load of plc/")
+    ap.add_argument("--profile", type=int, default=0, metavar="N",
+                    help="then profile the pass + sample readout: the N top functions")  # fmt: skip
     args = ap.parse_args()
 
     cold: dict[str, float] = {}
@@ -75,12 +111,7 @@ def main() -> int:
         f" (per CPU second {CPU_RTF['pass']:.1f}; ended in {drv.state()})"
     )
 
-    drv2 = CellDriver(new_cell(args.plant, 0.0, 19163.0))
-    drv2.commit_params({**load_preset(f"guarded-{args.plant}"), "fTraverseLength": 0.0})
-    drv2.request("ARM")
-    drv2.wait_for(lambda: bool(drv2.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
-    drv2.start_recording()
-    drv2.request("START_PASS")
+    drv2 = _armed_recording(args.plant)
     sim_s, wall_s = _timed(drv2, args.seconds, "pass_with_samples")
     results["pass_with_samples"] = sim_s / wall_s
     print(
@@ -100,6 +131,8 @@ def main() -> int:
             }
         )
     )
+    if args.profile > 0:
+        _profile(args.plant, args.seconds, args.profile)
     return 0
 
 

@@ -335,7 +335,11 @@ class ModuleGen:
             if d.var.section is VarSection.IN_OUT:
                 em.emit(depth, f"self.{n} = o.{n}")  # the binding, not the bound value
             elif isinstance(t, ArrayType):
-                em.emit(depth, f"_deep_set(self.{n}, o.{n})")
+                et = unalias(t.element)
+                if isinstance(et, (ArrayType, StructType)) or is_fb(et):
+                    em.emit(depth, f"_deep_set(self.{n}, o.{n})")
+                else:  # scalar elements: a slice copy (the same length: the same type)
+                    em.emit(depth, f"self.{n}[:] = o.{n}")
             elif isinstance(t, StructType) or is_fb(t):
                 em.emit(depth, f"self.{n}._set(o.{n})")
             else:
