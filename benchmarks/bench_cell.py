@@ -67,9 +67,17 @@ def _profile(plant: str, seconds: float, top: int) -> None:
         f"profile of the pass + sample readout ({cycles} cycles, "
         f"{total_calls / cycles:.0f} calls per cycle), own time per cycle (profiled):"
     )
+    source = getattr(drv.cell.runtime, "source", "").splitlines()
     for (file, line, fn), (_cc, ncalls, tottime, _ct, _callers) in rows[:top]:
-        where = f"{Path(file).name}:{line}" if file.startswith("/") else f"{file}:{line}"
-        print(f"  {tottime / cycles * 1e6:7.2f} us  {ncalls / cycles:6.2f} calls  {fn} ({where})")
+        if file.startswith("<softplc:") and 0 < line <= len(source):
+            # generated code: the class (C_<FB>, S_<struct>, ...) the function belongs to
+            owner = next((t.split()[1].split("(")[0].rstrip(":") for t in source[line - 1 :: -1]
+                          if t.startswith("class ")), "")  # fmt: skip
+            name = f"{owner}.{fn}" if owner and source[line - 1].startswith("    ") else fn
+            where = "generated"
+        else:
+            name, where = fn, f"{Path(file).name}:{line}"
+        print(f"  {tottime / cycles * 1e6:7.2f} us  {ncalls / cycles:6.2f} calls  {name} ({where})")
 
 
 def main() -> int:
