@@ -175,3 +175,26 @@ def test_unrolled_loop_faults_at_the_pass_that_leaves_the_array(tmp_path: Path) 
         rt.run(1)
     assert rt.read("MAIN.a") == [1, 2, 3]
     assert rt.read("MAIN.i") == 4
+
+
+def test_inline_functions_in_initial_values(tmp_path: Path) -> None:
+    gvl = Gvl(
+        "GVL_Init",
+        """VAR_GLOBAL CONSTANT
+    cK : LREAL := 4.0;
+END_VAR
+VAR_GLOBAL
+    fRoot : LREAL := SQRT(cK * cK);
+    fMax : LREAL := MAX(cK - 1.0, 2.0);
+    fLim : LREAL := LIMIT(0.0, cK, 1.0);
+END_VAR""",
+    )
+    fb = Pou(
+        "FUNCTION_BLOCK FB_Init\nVAR\n"
+        "    fLo : LREAL := MIN(GVL_Init.cK / (GVL_Init.cK - 2.0), 9.0);\nEND_VAR",
+        "",
+    )
+    rt = run_main(tmp_path, "VAR\n    fb : FB_Init;\nEND_VAR", "fb();", gvl, fb)
+    assert rt.read("GVL_Init.fRoot") == 4.0
+    assert (rt.read("GVL_Init.fMax"), rt.read("GVL_Init.fLim")) == (3.0, 1.0)
+    assert rt.read("MAIN.fb.fLo") == 2.0
