@@ -165,7 +165,9 @@ class CellService:
         self._udp_bind = None if udp_port is None else (host, udp_port)
         self.udp: RouteService | None = None
         self.server.system.on_transition(self._system_changed)
-        self.clock = CycleClock(self._cycle, self.server.lock, speed=speed, period_ns=period_ns)
+        self.clock = CycleClock(
+            self._cycle, self.server.lock, speed=speed, period_ns=period_ns, gate=self.server.gate
+        )
         self.control = ControlPort()
         self.server.add_port(PORT_CONTROL, self.control, locked=False, loopback_only=True)
         self._explicit_faults = fault_target

@@ -15,6 +15,15 @@ cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cyc
 cycle may return a callable (the ADS hook's sending of notification frames): the clock runs it
 right after releasing the lock, before the next cycle, so clients are not kept waiting for it.
 
+Interpreter lock: when it is released it goes to whichever waiting thread takes it first, and
+busy ADS reader threads each take it twice a request, tens of thousands of times a second: a PLC
+thread woken for its cycle can lose that race again and again (a waiter's timed request for the
+lock counts only when no switch at all happened meanwhile). So a paced clock publishes in a
+``CycleGate`` when its next cycle is overdue, a quarter period after its start (well inside the
+cycle's slack, so that a PLC thread that gets the lock at once costs the clients nothing), and
+ADS threads pass the gate before each request: once the cycle is overdue they wait (without the
+interpreter lock) until it ran, so that the PLC thread is soon the only one that asks.
+
 Priority: a paced clock thread asks for the real-time policy (SCHED_FIFO, lowest level) where the
 OS grants it, as TwinCAT runs its PLC task on a real-time core, and gives it up when it falls so
 far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice steps up.
@@ -31,6 +40,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 CycleFunction = Callable[[], Callable[[], None] | None]
+NEVER_NS = 2**63  # no cycle due: the clock is stepped, runs flat out, or stopped
+GATE_SLACK_PERIODS = 0.25  # a cycle not started this long after its start is overdue
 
 PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
 MAX_MODE_YIELD_NS = 500_000  # max speed lets ADS requests in at least every 0.5 ms
@@ -95,6 +106,47 @@ def _drop_realtime() -> None:
     raise_nice(NICE_STEPS)
 
 
+class CycleGate:
+    """Where ADS threads step aside for a due PLC cycle (see the module docstring).
+
+    ``due_ns`` is when the next cycle is overdue, on the clock's monotonic time (``NEVER_NS``:
+    never). ``wait`` is what an ADS thread calls before serving a request: it returns at once
+    before that time, else once the clock ran a cycle, or after ``timeout_s`` whatever the
+    clock does. One cycle per call at most, so that a clock behind its schedule (catching up
+    back to back) still lets every request through between two of its cycles.
+    """
+
+    def __init__(self, monotonic_ns: Callable[[], int] = time.monotonic_ns) -> None:
+        self.due_ns = NEVER_NS
+        self.cycles = 0  # cycles run since the gate was made
+        self.waits = 0  # requests that waited for a cycle
+        self._now_ns = monotonic_ns
+        self._cond = threading.Condition(threading.Lock())
+
+    def wait(self, timeout_s: float = 0.005) -> None:
+        seen = self.cycles  # read before the time: a cycle that ends in between lets us through
+        if self._now_ns() < self.due_ns:
+            return
+        self.waits += 1
+        with self._cond:
+            self._cond.wait_for(
+                lambda: self.cycles != seen or self._now_ns() < self.due_ns, timeout_s
+            )
+
+    def ran(self, next_due_ns: int) -> None:
+        """The clock ran a cycle; the next one is overdue at ``next_due_ns``."""
+        with self._cond:
+            self.cycles += 1
+            self.due_ns = next_due_ns
+            self._cond.notify_all()
+
+    def open(self) -> None:
+        """No cycle overdue until the clock says so again (it stopped, or does not pace)."""
+        with self._cond:
+            self.due_ns = NEVER_NS
+            self._cond.notify_all()
+
+
 @dataclass
 class ClockStats:
     cycles: int = 0
@@ -115,6 +167,7 @@ class CycleClock:
         max_catch_up_cycles: int = 200,
         monotonic_ns: Callable[[], int] = time.monotonic_ns,
         sleep: Callable[[float], None] = time.sleep,
+        gate: CycleGate | None = None,
     ) -> None:
         self._now_ns = monotonic_ns  # injectable so the pacing can be tested on simulated time
         self._sleep = sleep
@@ -124,6 +177,8 @@ class CycleClock:
         self.period_ns = period_ns
         self.max_catch_up_cycles = max_catch_up_cycles
         self.stats = ClockStats()
+        # A paced clock publishes here when a cycle is overdue; ADS threads wait at it then.
+        self.gate = gate if gate is not None else CycleGate(monotonic_ns)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
@@ -175,6 +230,8 @@ class CycleClock:
         except BaseException as exc:  # the service reports a crashed PLC task and stops
             self.error = exc
             raise
+        finally:
+            self.gate.open()
 
     def _run_max(self) -> None:
         last_yield_ns = self._now_ns()
@@ -191,6 +248,9 @@ class CycleClock:
         wall_period_ns = max(1, round(self.period_ns / speed))
         start_ns = self._now_ns()
         k = 0
+        gate = self.gate
+        slack_ns = round(GATE_SLACK_PERIODS * wall_period_ns)
+        gate.due_ns = start_ns + slack_ns
         while not self._stop.is_set():
             due_ns = start_ns + k * wall_period_ns
             now_ns = self._now_ns()
@@ -209,5 +269,7 @@ class CycleClock:
                         self.realtime = False
             self._run_cycle()
             k += 1
-            if self._now_ns() > start_ns + k * wall_period_ns:
+            next_due_ns = start_ns + k * wall_period_ns
+            gate.ran(next_due_ns + slack_ns)
+            if self._now_ns() > next_due_ns:
                 self.stats.overruns += 1

@@ -15,6 +15,9 @@ second, are served straight from the frame's bytes: one unpack of the AMS header
 under the lock, one pack of the answer (``_on_frame``); every other packet is decoded into
 records first.
 
+Before each request the serving thread passes the PLC clock's ``gate`` (``fakes.ads.clock``):
+while a PLC cycle is due it waits for it, so that the clock thread gets the interpreter lock.
+
 Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
 answer (on the client's own reader thread, never on the clock).
 
@@ -38,6 +41,7 @@ from typing import Protocol
 
 import structlog
 
+from fakes.ads.clock import CycleGate
 from fakes.ads.codec import (
     DEFAULT_MAX_FRAME_BYTES,
     AmsHeader,
@@ -143,6 +147,7 @@ class AdsServer:
         self.system.on_transition(self._system_changed)
         self.answer_delay_s = 0.0
         self.stats = ServerStats()
+        self.gate = CycleGate()  # a paced PLC clock publishes its cycles here (fakes.serve)
         self._extra: dict[int, tuple[PortService, bool]] = {}
         self._loopback_only: set[int] = set()
         self._tcp = TcpServer(
@@ -236,6 +241,7 @@ class AdsServer:
     def _on_frame(self, conn: Connection, body: bytes) -> bytes | None:
         """One AMS packet from ``conn``: reads and sum reads on the PLC port straight from the
         bytes (what clients poll thousands of times a second), anything else decoded."""
+        self.gate.wait()
         if len(body) >= _FAST_MIN_BYTES:
             target, target_port, source, source_port, command, flags, length, _, invoke = (
                 _AMS_HEADER.unpack_from(body)

@@ -1,4 +1,5 @@
-"""The PLC clock: speed parsing, stepped advance, pacing, overruns and resynchronisation."""
+"""The PLC clock: speed parsing, stepped advance, pacing, overruns and resynchronisation, and the
+gate where ADS threads wait for an overdue cycle."""
 
 from __future__ import annotations
 
@@ -9,7 +10,14 @@ import threading
 
 import pytest
 
-from fakes.ads.clock import MAX_MODE_YIELD_NS, CycleClock, parse_speed
+from fakes.ads.clock import (
+    GATE_SLACK_PERIODS,
+    MAX_MODE_YIELD_NS,
+    NEVER_NS,
+    CycleClock,
+    CycleGate,
+    parse_speed,
+)
 
 
 def test_parse_speed() -> None:
@@ -171,3 +179,81 @@ def test_a_clock_that_resynchronises_gives_up_the_realtime_policy() -> None:
     assert clock.realtime is False
     assert policies[-1] == os.SCHED_OTHER
     assert policies[0] == (os.SCHED_FIFO if _os_grants_realtime() else os.SCHED_OTHER)
+
+
+def test_a_paced_clock_publishes_when_each_cycle_is_overdue() -> None:
+    # x2: cycle k starts at k * 0.5 ms; it is overdue a quarter period (0.125 ms) later.
+    sim = SimulatedTime()
+    seen: list[int] = []
+
+    def cycle() -> None:
+        seen.append(clock.gate.due_ns)
+        if len(seen) == 5:
+            clock.stop()
+
+    clock = CycleClock(
+        cycle, threading.RLock(), speed=2.0, monotonic_ns=sim.monotonic_ns, sleep=sim.sleep
+    )
+    assert clock.gate.due_ns == NEVER_NS
+    clock.start()
+    assert clock._thread is not None
+    clock._thread.join(10.0)
+    slack_ns = int(GATE_SLACK_PERIODS * 500_000)
+    assert seen == [k * 500_000 + slack_ns for k in range(5)]
+    assert clock.gate.cycles == 5
+    assert clock.gate.due_ns == NEVER_NS  # a stopped clock lets every request through
+
+
+@pytest.mark.parametrize("speed", [None, math.inf])
+def test_clocks_that_do_not_pace_never_hold_requests(speed: float | None) -> None:
+    if speed is None:
+        clock = CycleClock(lambda: None, threading.RLock(), speed=None)
+        clock.advance(3)
+    else:
+        clock, _ = _run_simulated({}, cycles=20, speed=speed)
+    assert clock.gate.due_ns == NEVER_NS
+    clock.gate.wait()
+    assert clock.gate.waits == 0
+
+
+def _waiting(gate: CycleGate) -> threading.Thread:
+    """A thread blocked in ``gate.wait`` (returned once it is inside the wait)."""
+    thread = threading.Thread(target=gate.wait, kwargs={"timeout_s": 30.0}, daemon=True)
+    thread.start()
+    for _ in range(10_000):
+        with gate._cond:
+            if gate._cond._waiters:  # type: ignore[attr-defined]
+                return thread
+        thread.join(0.001)
+    pytest.fail("the request did not wait for the overdue cycle")
+
+
+def test_an_overdue_cycle_holds_requests_until_it_ran() -> None:
+    sim = SimulatedTime()
+    gate = CycleGate(sim.monotonic_ns)
+    gate.ran(1_000)  # the next cycle is overdue at t = 1 us
+    gate.wait()  # t = 0: not yet
+    assert gate.waits == 0
+    sim.now_ns = 1_000
+    thread = _waiting(gate)
+    assert thread.is_alive() and gate.waits == 1
+    gate.ran(2_000)  # the cycle ran (the next is overdue too: still one cycle per request)
+    thread.join(10.0)
+    assert not thread.is_alive()
+    sim.now_ns = 5_000  # the clock is behind: each request waits for one cycle, not for all
+    thread = _waiting(gate)
+    gate.ran(3_000)
+    thread.join(10.0)
+    assert not thread.is_alive() and gate.waits == 2
+
+
+def test_a_request_waits_at_most_its_timeout_whatever_the_clock_does() -> None:
+    gate = CycleGate(lambda: 10)
+    gate.due_ns = 0  # overdue, and no clock will ever run the cycle
+    thread = threading.Thread(target=gate.wait, kwargs={"timeout_s": 0.01})
+    thread.start()
+    thread.join(30.0)
+    assert not thread.is_alive() and gate.waits == 1
+    gate.open()
+    gate.wait()
+    assert gate.waits == 1

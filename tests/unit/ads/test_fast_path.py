@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import struct
+import threading
 from typing import Any, cast
 
 import pytest
@@ -177,3 +178,25 @@ def test_a_failing_read_answers_0x700_and_keeps_the_connection(
     answer = _both(server, conn, _read(IG_PLC_MEMORY, 0, 4), fast=True)
     assert answer is not None and decode_data_response(answer[38:]) == (0x700, b"")
     assert server.stats.internal_errors == 2 and not conn.closed
+
+
+def test_requests_wait_for_an_overdue_plc_cycle(server: AdsServer) -> None:
+    # The PLC clock's gate: an overdue cycle runs before the next request is served.
+    conn = LoopbackConn()
+    server.gate.due_ns = 0
+    answers: list[bytes | None] = []
+    thread = threading.Thread(
+        target=lambda: answers.append(
+            server._on_frame(cast(Connection, conn), _read(IG_PLC_MEMORY, 0, 4))
+        )
+    )
+    thread.start()
+    for _ in range(10_000):
+        if server.gate.waits:
+            break
+        thread.join(0.001)
+    assert server.gate.waits == 1
+    server.gate.open()  # the cycle ran (and no other is due)
+    thread.join(30.0)
+    assert len(answers) == 1 and answers[0] is not None
+    assert decode_data_response(answers[0][38:])[0] == 0
