@@ -8,7 +8,8 @@ figure.
    50 UDINTs), each in its own process, read by one pyads client process in the same run, in
    turns of 0.25 s (so that the machine's load, shared with others, falls on both alike): reads
    by handle and sum reads of 50 variables per second and their ratio (goals >= 1.5 and >= 1.0);
-   then the PLC's on-time cycles with 10 clients reading as fast as they can (goal >= 99.9 %),
+   then the PLC's on-time cycles with 10 clients reading as fast as they can (goal >= 99.9 %)
+   beside those of a bare paced thread in another process meanwhile (the machine's own share),
    and its cycle rate while one connection asks for 10 000 subscriptions. Also the servers' CPU
    time per request (beyond the fake's idle PLC work), which a loaded machine disturbs less
    than the rates, and the load average.
@@ -328,9 +329,33 @@ print(count)
 """
 
 
+_PACED = """
+import os, sys, time
+# The PLC clock's pacing and priority, without its work or an interpreter shared with others.
+seconds, period_ns = float(sys.argv[1]), 1_000_000
+try:
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+except OSError:
+    pass
+start, k, late = time.monotonic_ns(), 0, 0
+while k * period_ns < seconds * 1e9:
+    now = time.monotonic_ns()
+    if now < start + k * period_ns:
+        time.sleep((start + k * period_ns - now) / 1e9)
+    k += 1
+    late += time.monotonic_ns() > start + k * period_ns
+print(k, late)
+"""
+
+
 def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) -> float:
-    """Share of PLC cycles on time while ``clients`` processes read by handle flat out."""
+    """Share of PLC cycles on time while ``clients`` processes read by handle flat out; also
+    the share of a bare paced thread in another process at the same time (the machine's own
+    lateness, which no server design removes)."""
     before = _control(port, net_id, "stats")["clock"]
+    paced = subprocess.Popen(
+        [sys.executable, "-c", _PACED, str(seconds)], stdout=subprocess.PIPE, text=True
+    )
     readers = [
         subprocess.Popen(
             [sys.executable, "-c", _READER, net_id, str(port), TARGETS["cell"][1], str(seconds)],
@@ -342,10 +367,12 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     ]
     reads = sum(int(r.communicate(timeout=seconds + 60)[0] or 0) for r in readers)
     after = _control(port, net_id, "stats")["clock"]
+    bare_cycles, bare_late = (int(x) for x in paced.communicate(timeout=seconds + 60)[0].split())
     cycles = after["cycles"] - before["cycles"]
     late = after["overruns"] - before["overruns"]
     print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together; "
-          f"{cycles} cycles, {late} late)")  # fmt: skip
+          f"{cycles} cycles, {late} late; a bare paced thread meanwhile: {bare_cycles} cycles, "
+          f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time)")  # fmt: skip
     return 1.0 - late / max(cycles, 1)
 
 
