@@ -352,7 +352,8 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     """Share of PLC cycles on time while ``clients`` processes read by handle flat out; also
     the share of a bare paced thread in another process at the same time (the machine's own
     lateness, which no server design removes)."""
-    before = _control(port, net_id, "stats")["clock"]
+    stats = _control(port, net_id, "stats")
+    before, waits_before = stats["clock"], stats["gate_waits"]
     paced = subprocess.Popen(
         [sys.executable, "-c", _PACED, str(seconds)], stdout=subprocess.PIPE, text=True
     )
@@ -366,12 +367,14 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
         for _ in range(clients)
     ]
     reads = sum(int(r.communicate(timeout=seconds + 60)[0] or 0) for r in readers)
-    after = _control(port, net_id, "stats")["clock"]
+    stats = _control(port, net_id, "stats")
+    after, waits = stats["clock"], stats["gate_waits"] - waits_before
     bare_cycles, bare_late = (int(x) for x in paced.communicate(timeout=seconds + 60)[0].split())
     cycles = after["cycles"] - before["cycles"]
     late = after["overruns"] - before["overruns"]
     print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together; "
-          f"{cycles} cycles, {late} late; a bare paced thread meanwhile: {bare_cycles} cycles, "
+          f"{cycles} cycles, {late} late, {waits} requests waited for an overdue cycle; "
+          f"a bare paced thread meanwhile: {bare_cycles} cycles, "
           f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time)")  # fmt: skip
     return 1.0 - late / max(cycles, 1)
 

@@ -295,6 +295,7 @@ class CellService:
             "routes": [r.describe() for r in self.server.routes.routes()],
             "udp": None if self.udp is None else list(self.udp.address),
             "service_cycles": self._service_cycles,
+            "gate_waits": self.server.gate.waits,  # requests that waited for an overdue cycle
             "reloads": self.reloads,
             "reload_error": self.reload_error,
             "plc_error": self.plc_error,
