@@ -16,7 +16,9 @@ import blark.parse as bparse
 import lark
 import lark.grammar
 
-_PARSER: lark.Lark | None = None
+from fakes.softplc.fastparse import FastParser
+
+_PARSER: FastParser | None = None
 _SYMBOL_EQ: Any = lark.grammar.Symbol.__eq__
 _RULE_EQ: Any = lark.grammar.Rule.__eq__
 
@@ -38,9 +40,10 @@ def _identity_first() -> None:
         lark.grammar.Rule.__eq__ = _rule_eq  # type: ignore[method-assign]
 
 
-def get_parser() -> lark.Lark:
+def get_parser() -> FastParser:
     """The parser ``parse_source_code``/``parse`` get as ``parser=``: blark's grammar and
-    options (a new instance, blark's shared one is left as it is)."""
+    options (a new instance, blark's shared one is left as it is), statement lists read by the
+    exact fast parser where it can (fakes.softplc.fastparse), the rest by Earley."""
     global _PARSER
     if _PARSER is None:
         _identity_first()
@@ -51,5 +54,5 @@ def get_parser() -> lark.Lark:
             for sym in (rule.origin, *rule.expansion):
                 if type(sym.name) is not str:
                     sym.name = str(sym.name)
-        _PARSER = parser
+        _PARSER = FastParser(parser)
     return _PARSER

@@ -1,0 +1,182 @@
+"""The fast statement parser (fakes.softplc.fastparse) builds exactly the trees of blark's
+Earley parser: every implementation section of plc/ compared node by node, token by token,
+position by position (Earley's trees are kept in the parse cache directory by content, so only
+a changed section costs Earley's seconds), plus the constructs it must leave to Earley."""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import blark
+import blark.parse as bparse
+import lark
+import pytest
+from blark import util
+from blark.input import load_file_by_name
+
+import fakes.softplc.project as project
+from fakes.softplc.fastparse import FastParser
+from fakes.softplc.parser import get_parser
+from tests.unit.softplc.stproj import Pou, write_project
+
+REPO = Path(__file__).resolve().parents[3]
+PLC = sorted(
+    p.relative_to(REPO).as_posix()
+    for p in (REPO / "plc").rglob("*")
+    if p.suffix.lower() in (".tcpou", ".tcgvl", ".tcdut", ".tcio")
+)
+
+
+def shape(node: Any) -> Any:
+    """A tree as nested tuples: rule names, every meta attribute, token types, texts and
+    positions (lark's own == compares tokens by text only)."""
+    if isinstance(node, lark.Token):
+        return ("token", node.type, str(node), node.start_pos, node.line, node.column,
+                node.end_line, node.end_column, node.end_pos)  # fmt: skip
+    if isinstance(node, lark.Tree):
+        meta = tuple(sorted(vars(node.meta).items()))
+        return (str(node.data), meta, tuple(shape(c) for c in node.children))
+    return node
+
+
+def _earley(text: str, start: str) -> Any:
+    """Blark's own tree of ``text`` (kept on disk by content next to the parse cache)."""
+    key = hashlib.sha256(
+        "\0".join([blark.__version__, lark.__version__, start, text]).encode()
+    ).hexdigest()
+    cache = project._disk_cache_dir()
+    path = cache / "earley-trees" / f"{key}.pickle" if cache is not None else None
+    if path is not None and path.is_file():
+        return pickle.loads(path.read_bytes())
+    tree = shape(get_parser().earley.parse(text, start=start))
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(pickle.dumps(tree))
+    return tree
+
+
+def _sections(path: Path) -> Iterator[tuple[str, str]]:
+    """(identifier, text as blark hands it to the parser) of every statement list."""
+    for item in load_file_by_name(path):
+        for part in getattr(item, "parts", [item]):
+            if part.grammar_rule != "statement_list":
+                continue
+            code, line_map = part.get_code_and_line_map()
+            for pre in project._PREPROCESSORS:
+                code = pre(code)
+            yield part.identifier, util.find_and_clean_comments(code, line_map=line_map)[1]
+
+
+@pytest.mark.parametrize("rel", PLC)
+def test_every_section_of_plc_is_read_fast_and_exactly(rel: str) -> None:
+    fast = get_parser()
+    for ident, text in _sections(REPO / rel):
+        tree = fast.try_fast(text, "statement_list")
+        assert tree is not None, f"{ident}: left to Earley"  # the cold-load figures need it
+        assert shape(tree) == _earley(text, "statement_list"), ident
+
+
+BODY = """TEST('x'); s := 'it$'s $N'; b := TRUE OR_ELSE FALSE AND_THEN NOT b XOR c;
+x := -1 + +2 * (3 - a) / 4 MOD 5 - -x; r := 1.5E-3 + 2E6 - LREAL#1.0 * REAL#2E3;
+n := 16#FF_FF + 2#1010 + 8#17 + 10#9 + INT#5 + DINT#16#7FFF + 1_000;
+t := T#1s500ms + TIME#-2h_30m + t#1.5S + T#5MS + TIME#1d2h3m4s5ms;
+p^ := a[i, j + 1]^; q := a.b^; m.n.o := fb.out; aX[1].f := 3;
+fb(IN := a <> b, PT := T#1S, Q => bDone, NOT ET => bX, X := , Y => , E);
+f(); g := F_Max(a >= b, c <= d, e < f, g > h, i = j);
+IF a THEN ELSIF b THEN x := 1; ELSIF c THEN ELSE END_IF
+
+IF a THEN x := 2; END_IF;
+
+CASE n OF
+    0: ;
+    1, 2..3, -4: x := 1; y := 2;
+    cA, E_S.A, E_S#B: IF a THEN RETURN; END_IF
+    cA..cB, E_S.C..E_S.D:
+ELSE
+    EXIT;
+END_CASE;
+
+FOR i := 1 TO 10 BY 2 DO CONTINUE; END_FOR
+FOR st.i := F(1) TO n DO x := i; END_FOR;
+WHILE x < 10 DO x := x + 1; END_WHILE
+REPEAT x := x - 1; UNTIL x <= 0 END_REPEAT;
+
+; x := 1; // a comment
+(* a block
+   comment *) y := 2;
+"""
+
+
+def test_the_constructs_it_reads_give_earleys_trees() -> None:
+    fast = get_parser()
+    for part in BODY.split("\n\n"):
+        tree = fast.try_fast(part, "statement_list")
+        assert tree is not None
+        assert shape(tree) == shape(fast.earley.parse(part, start="statement_list"))
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "a := 1;;",  # Earley shares runs of ; between statements in no fixed way
+        "IF a THEN x := 1; END_IF;;",
+        "lbl: x := 1; JMP lbl;",
+        "x S= y; x R= y;",
+        "p REF= q;",
+        "{attribute 'x'} x := 1;",
+        "x := %IX0.0;",
+        's := "wide";',
+        "d := D#2024-01-01; t := TOD#12:00;",
+        "CASE b OF TRUE: x := 1; END_CASE",
+        "x := f(1).y;",
+        "x := f(1,);",
+        "x := a := b;",
+        "q := a^.b^; x := a[1]^.c;",  # Earley puts the ^ on either side of the . by context
+        "x := 1 (* unterminated",
+    ],
+)
+def test_what_it_is_not_sure_of_goes_to_earley(text: str) -> None:
+    fast = get_parser()
+    assert fast.try_fast(text, "statement_list") is None
+    try:
+        want = shape(fast.earley.parse(text, start="statement_list"))
+    except lark.LarkError as exc:
+        with pytest.raises(type(exc)):
+            fast.parse(text, start="statement_list")
+        return
+    assert shape(fast.parse(text, start="statement_list")) == want
+
+
+def test_other_start_rules_are_earleys() -> None:
+    fast = get_parser()
+    text = "FUNCTION F : INT\nVAR_INPUT\n    a : INT;\nEND_VAR\nF := a;\nEND_FUNCTION\n"
+    assert fast.try_fast(text, "function_declaration") is None
+    assert isinstance(fast, FastParser)
+    got = bparse.parse_source_code(text, parser=fast)
+    assert shape(got.tree) == shape(bparse.parse_source_code(text).tree)
+
+
+@pytest.mark.parametrize(
+    ("impl", "line"),
+    [("n := 1;\nn := (n + ;\n", 2), ("n := 1;\n\nIF n > 0 THEN\n    n := 2;\n", 4)],
+)
+def test_a_syntax_error_still_names_its_file_and_line(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, impl: str, line: int
+) -> None:
+    monkeypatch.setenv("SOFTPLC_CACHE_DIR", "off")
+    proj = write_project(tmp_path / "p", Pou("PROGRAM MAIN\nVAR\n    n : INT;\nEND_VAR", impl))
+    (path,) = sorted(proj.parent.rglob("MAIN.TcPOU"))
+    lines = path.read_text().splitlines()
+    first = next(i for i, t in enumerate(lines, 1) if t.endswith("n := 1;"))  # body line 1
+    with pytest.raises(project.PlcLoadError) as err:
+        project._parse_object_file(path)
+    loc = err.value.location
+    assert loc is not None and (loc.file, loc.line) == ("MAIN.TcPOU", first + line - 1)
+    monkeypatch.setattr(FastParser, "try_fast", lambda *a: None)  # Earley alone: the same
+    with pytest.raises(project.PlcLoadError) as plain:
+        project._parse_object_file(path)
+    assert str(plain.value) == str(err.value)
