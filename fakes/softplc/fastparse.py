@@ -20,6 +20,9 @@ from typing import Any, ClassVar
 
 import lark
 
+from fakes.softplc.bodies import parse_with_bodies
+from fakes.softplc.decl_parts import DeclPartParser
+from fakes.softplc.decls import parse_with_decls
 from fakes.softplc.st_exprs import ExprParser, Grammar, Sym
 from fakes.softplc.st_tokens import KEYWORD, NUMBER, OP, WORD, GiveUp, Source, Terminals, Tok, scan
 
@@ -256,9 +259,11 @@ class FastParser:
 
     def try_fast(self, text: str, start: str) -> Any | None:
         """The tree of ``text``, or None where Earley must parse it."""
-        if start != "statement_list":
-            return None
-        toks = scan(text, self.terminals)
+        return self.statements(text, 0, len(text)) if start == "statement_list" else None
+
+    def statements(self, text: str, lo: int, hi: int) -> Any | None:
+        """The statement list ``text[lo:hi]`` (positions in ``text``), or None."""
+        toks = scan(text, self.terminals, lo, hi)
         if not toks:
             return None
         parser = StatementParser(Source(text), toks, self.grammar)
@@ -268,10 +273,37 @@ class FastParser:
             return None
         return tree if parser.i == len(toks) else None
 
+    def declaration_part(self, text: str, start: str) -> Any | None:
+        """A FUNCTION_BLOCK's or METHOD's declaration part read whole, or None."""
+        if start not in ("function_block_type_declaration", "function_block_method_declaration"):
+            return None
+        toks = scan(text, self.terminals)
+        if not toks:
+            return None
+        try:
+            return DeclPartParser(Source(text), toks, self.grammar).part(start)
+        except GiveUp:
+            return None
+
     def parse(self, text: str, start: str | None = None, on_error: Any = None) -> Any:
-        tree = self.try_fast(text, start or self.options.start[0]) if on_error is None else None
-        if tree is not None:
-            self.fast += 1
-            return tree
+        start = start or self.options.start[0]
+        if on_error is None and start == "statement_list":
+            tree = self.try_fast(text, start)
+            if tree is not None:
+                self.fast += 1
+                return tree
+        elif on_error is None:  # declarations and library texts: bodies, declarations here
+            whole = self.declaration_part(text, start)
+            if whole is not None:
+                self.fast += 1
+                return whole
+            earley = self.earley
+
+            class _Decls:  # Earley for the rest of the text, the declarations read here
+                @staticmethod
+                def parse(masked: str, start: str) -> Any:
+                    return parse_with_decls(masked, start, earley, self.terminals)
+
+            return parse_with_bodies(text, start, _Decls, self.statements)  # type: ignore[arg-type]
         self.slow += 1
         return self.earley.parse(text, start=start, on_error=on_error)

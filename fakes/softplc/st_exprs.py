@@ -65,23 +65,29 @@ class Grammar:
     def __init__(self, parser: lark.Lark) -> None:
         callbacks = parser._callbacks
         self.rules: dict[tuple[str, tuple[str, ...]], Any] = {}
-        seen: set[tuple[str, tuple[str, ...]]] = set()
+        seen: dict[tuple[str, tuple[str, ...]], Any] = {}
         for rule in parser.rules:
             key = (rule.origin.name, tuple(s.name for s in rule.expansion))
-            if key in seen:  # two rules with one expansion: Earley's pick is not ours
-                self.rules.pop(key, None)
+            shape = (rule.alias, rule.options.empty_indices, rule.options.expand1)
+            if key in seen:  # one expansion twice: the same tree only if built the same way
+                if seen[key] != shape:
+                    self.rules.pop(key, None)
                 continue
-            seen.add(key)
+            seen[key] = shape
             self.rules[key] = callbacks[rule]
 
     def helper(self, origin: str, pattern: tuple[str, ...]) -> str:
         """The name lark gave the repetition helper at ``*`` in ``origin``'s ``pattern``."""
+        found: list[str] = []
         for o, names in self.rules:
             if o == origin and len(names) == len(pattern):
                 picked = [n for n, p in zip(names, pattern, strict=True) if p == "*"]
                 fits = all(p in ("*", n) for n, p in zip(names, pattern, strict=True))
                 if fits and picked and picked[0].startswith("__"):
-                    return picked[0]
+                    found.append(picked[0])
+        own = [n for n in found if n.startswith(f"__{origin}_")]  # not a shared ";"* helper
+        if own or found:
+            return (own or found)[0]
         raise LookupError(f"no rule {origin} {pattern}")
 
 

@@ -84,10 +84,11 @@ class Terminals:
         self.real_exp = rx("__ANON_5")  # 1E-3
 
 
-def scan(text: str, terms: Terminals) -> list[Tok] | None:
-    """The tokens of ``text``, or None where it would not be sure to read it as blark does."""
+def scan(text: str, terms: Terminals, lo: int = 0, hi: int | None = None) -> list[Tok] | None:
+    """The tokens of ``text[lo:hi]`` (offsets in ``text``), or None where it would not be sure
+    to read it as blark does."""
     out: list[Tok] = []
-    i, n = 0, len(text)
+    i, n = lo, len(text) if hi is None else hi
     while i < n:
         c = text[i]
         m = _WS.match(text, i)
@@ -103,6 +104,12 @@ def scan(text: str, terms: Terminals) -> list[Tok] | None:
             if j < 0:
                 return None
             i = j + 2
+            continue
+        if c == "{":  # a pragma is ignored like a comment, with the ;s right after it
+            j = text.find("}", i)
+            if j < 0 or j + 1 >= n or text[j + 1] == ";":
+                return None
+            i = j + 1
             continue
         if c.isalpha() or c == "_":
             m = _WORD.match(text, i)

@@ -59,25 +59,28 @@ def _earley(text: str, start: str) -> Any:
     return tree
 
 
-def _sections(path: Path) -> Iterator[tuple[str, str]]:
-    """(identifier, text as blark hands it to the parser) of every statement list."""
+def _sections(path: Path) -> Iterator[tuple[str, str, str]]:
+    """(identifier, start rule, text as blark hands it to the parser) of every section."""
     for item in load_file_by_name(path):
         for part in getattr(item, "parts", [item]):
-            if part.grammar_rule != "statement_list":
-                continue
             code, line_map = part.get_code_and_line_map()
             for pre in project._PREPROCESSORS:
                 code = pre(code)
-            yield part.identifier, util.find_and_clean_comments(code, line_map=line_map)[1]
+            text = util.find_and_clean_comments(code, line_map=line_map)[1]
+            yield part.identifier, part.grammar_rule, text
+
+
+WHOLE = ("statement_list", "function_block_type_declaration", "function_block_method_declaration")
 
 
 @pytest.mark.parametrize("rel", PLC)
 def test_every_section_of_plc_is_read_fast_and_exactly(rel: str) -> None:
     fast = get_parser()
-    for ident, text in _sections(REPO / rel):
-        tree = fast.try_fast(text, "statement_list")
-        assert tree is not None, f"{ident}: left to Earley"  # the cold-load figures need it
-        assert shape(tree) == _earley(text, "statement_list"), ident
+    for ident, start, text in _sections(REPO / rel):
+        if start in WHOLE:  # read without Earley (the cold-load figures depend on it)
+            whole = fast.try_fast(text, start) or fast.declaration_part(text, start)
+            assert whole is not None, f"{ident}: left to Earley"
+        assert shape(fast.parse(text, start=start)) == _earley(text, start), ident
 
 
 BODY = """TEST('x'); s := 'it$'s $N'; b := TRUE OR_ELSE FALSE AND_THEN NOT b XOR c;
@@ -106,6 +109,7 @@ WHILE x < 10 DO x := x + 1; END_WHILE
 REPEAT x := x - 1; UNTIL x <= 0 END_REPEAT;
 
 ; x := 1; // a comment
+{attribute 'x'} y := 1;
 (* a block
    comment *) y := 2;
 """
@@ -127,7 +131,7 @@ def test_the_constructs_it_reads_give_earleys_trees() -> None:
         "lbl: x := 1; JMP lbl;",
         "x S= y; x R= y;",
         "p REF= q;",
-        "{attribute 'x'} x := 1;",
+        "{attribute 'x'}; x := 1;",  # a pragma's ;s are its own
         "x := %IX0.0;",
         's := "wide";',
         "d := D#2024-01-01; t := TOD#12:00;",
@@ -149,6 +153,62 @@ def test_what_it_is_not_sure_of_goes_to_earley(text: str) -> None:
             fast.parse(text, start="statement_list")
         return
     assert shape(fast.parse(text, start="statement_list")) == want
+
+
+DECLS = """FUNCTION_BLOCK PUBLIC FB_A EXTENDS Lib.FB_Base IMPLEMENTS I_A, I_B
+VAR_INPUT
+    a, b : INT;
+    fK : LREAL := 1.5E3;                // a comment
+    aX : ARRAY[1..3, 0..cN - 1] OF ST_P;
+END_VAR
+VAR_OUTPUT
+    s : STRING(80) := 'x';
+    w : WSTRING;
+    {attribute 'hide'}
+    h : INT;
+    aA : ARRAY[1..2] OF ARRAY[1..2] OF BOOL;
+END_VAR
+VAR CONSTANT
+    cN : UDINT := 16#10;
+END_VAR
+VAR_TEMP
+    t : TIME := T#1S;
+END_VAR
+VAR_INST
+END_VAR
+END_FUNCTION_BLOCK"""
+METHOD = """METHOD PRIVATE M_X : E_Reason
+VAR_IN_OUT
+    st : ST_X;
+END_VAR
+VAR_STAT RETAIN
+    n : DINT := -1;
+END_VAR
+END_METHOD"""
+
+
+@pytest.mark.parametrize(
+    ("text", "start"),
+    [(DECLS, "function_block_type_declaration"), (METHOD, "function_block_method_declaration")],
+)
+def test_declaration_parts_are_read_whole(text: str, start: str) -> None:
+    fast = get_parser()
+    tree = fast.declaration_part(text, start)
+    assert tree is not None
+    assert shape(tree) == shape(fast.earley.parse(text, start=start))
+
+
+@pytest.mark.parametrize(
+    "decl",
+    ["p : POINTER TO INT;", "st : ST_X := (a := 1);", "a : ARRAY[1..2] OF INT := [1, 2];",
+     "x AT %I* : BOOL;", "e : BOOL R_EDGE;", "f : Lib.T;"],
+)  # fmt: skip
+def test_other_declarations_are_masked_or_left_to_earley(decl: str) -> None:
+    text = f"FUNCTION_BLOCK FB\nVAR_INPUT\n    a : INT;\n    {decl}\nEND_VAR\nEND_FUNCTION_BLOCK"
+    fast = get_parser()
+    start = "function_block_type_declaration"
+    assert fast.declaration_part(text, start) is None
+    assert shape(fast.parse(text, start=start)) == shape(fast.earley.parse(text, start=start))
 
 
 def test_other_start_rules_are_earleys() -> None:
@@ -180,3 +240,65 @@ def test_a_syntax_error_still_names_its_file_and_line(
     with pytest.raises(project.PlcLoadError) as plain:
         project._parse_object_file(path)
     assert str(plain.value) == str(err.value)
+
+
+LIB_DIR = REPO / "fakes" / "softplc" / "lib"
+LIB_TEXT = """FUNCTION F_A : INT
+VAR_INPUT
+    a : INT;
+END_VAR
+F_A := a * 2;
+IF a > 0 THEN F_A := 1; END_IF
+END_FUNCTION
+
+FUNCTION_BLOCK FB_B
+VAR_INPUT
+    n : INT;
+END_VAR
+VAR
+    lbl : INT;
+END_VAR;
+n := n + 1;
+END_FUNCTION_BLOCK
+
+METHOD M_C : BOOL
+VAR_INPUT
+    x : INT;
+END_VAR
+lbl: M_C := x > 0; JMP lbl;
+END_METHOD
+
+FUNCTION F_D : INT
+VAR_INPUT
+    a : INT;
+END_VAR
+    F_D := a; END_FUNCTION
+"""
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in LIB_DIR.glob("*.st")))
+def test_library_texts_get_earleys_trees_with_their_bodies_read_fast(name: str) -> None:
+    text = util.find_and_clean_comments((LIB_DIR / name).read_text(encoding="utf-8-sig"))[1]
+    tree = get_parser().parse(text, start="iec_source")
+    assert shape(tree) == _earley(text, "iec_source")
+
+
+def test_only_bodies_with_certain_limits_are_cut_out() -> None:
+    from fakes.softplc.bodies import body_spans
+
+    spans = [LIB_TEXT[lo:hi].strip() for lo, hi in body_spans(LIB_TEXT)]
+    # FB_B's END_VAR; and F_D's END_FUNCTION after code on its line are left to Earley
+    assert spans == ["F_A := a * 2;\nIF a > 0 THEN F_A := 1; END_IF", "lbl: M_C := x > 0; JMP lbl;"]
+    fast = get_parser()
+    assert shape(fast.parse(LIB_TEXT, start="iec_source")) == shape(
+        fast.earley.parse(LIB_TEXT, start="iec_source")
+    )
+
+
+def test_a_syntax_error_in_a_library_body_names_its_line() -> None:
+    text = LIB_TEXT.replace("F_A := 1; END_IF", "F_A := 1;")  # END_IF missing on line 6
+    res = bparse.parse_source_code(text, fn="lib.st", parser=get_parser())
+    plain = bparse.parse_source_code(text, fn="lib.st")
+    assert res.exception is not None and plain.exception is not None
+    assert str(res.exception) == str(plain.exception)
+    assert getattr(res.exception, "line", None) == getattr(plain.exception, "line", None)
