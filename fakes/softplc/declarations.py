@@ -93,6 +93,16 @@ def meta_comments(node: Any) -> list[str]:
     return [str(c) for c in (getattr(meta, "comments", None) or [])]
 
 
+# TwinCAT's BIT: a BOOL that takes one bit of a STRUCT or FUNCTION_BLOCK, consecutive ones
+# packed into bytes (InfoSys "BIT"); the layout tells it apart from BOOL by identity
+BIT = AliasType("BIT", ELEMENTARY["BOOL"], comment="one bit of a STRUCT or FUNCTION_BLOCK")
+BIT_SECTIONS = frozenset({VarSection.LOCAL, VarSection.INPUT, VarSection.OUTPUT})
+_BIT_HINT = (
+    "BIT is allowed only for single members of a STRUCT or variables of a FUNCTION_BLOCK "
+    "(TwinCAT packs consecutive ones into bytes); use BOOL here"
+)
+
+
 class TypeTable:
     """Resolves type names and specifications to model types, case-insensitively."""
 
@@ -116,6 +126,8 @@ class TypeTable:
             if ns.lower() in self.library_names or ns.upper() in ("TC2_STANDARD", "TC2_SYSTEM"):
                 return self.named(rest, loc)
         up = ELEMENTARY_ALIASES.get(up, up)
+        if up == "BIT":
+            return BIT
         if up in ELEMENTARY:
             return ELEMENTARY[up]
         if up in ("STRING", "WSTRING"):
@@ -200,6 +212,8 @@ class TypeTable:
             elem = self.spec(node.type, loc)
             if isinstance(elem, AnyType):
                 raise PlcLoadError(loc, "ARRAY OF ANY", "give a concrete element type")
+            if elem is BIT:
+                raise PlcLoadError(loc, "ARRAY OF BIT", _BIT_HINT)
             return ArrayType(elem, dims)
         if isinstance(node, tf.InitializedStructure):
             return self.named(str(node.name), loc)
@@ -222,6 +236,8 @@ class TypeTable:
             return target
         if isinstance(target, AnyType):
             raise PlcLoadError(loc, "POINTER/REFERENCE TO ANY", "not supported")
+        if target is BIT:
+            raise PlcLoadError(loc, "POINTER/REFERENCE TO BIT", _BIT_HINT)
         t: DataType = target
         for _ in range(ind.pointer_depth):
             t = PointerType(t)
@@ -392,6 +408,8 @@ def build_vars(
         except PlcLoadError as exc:
             raise PlcLoadError(loc, exc.construct, exc.hint) from exc
         t = types.spec(tnode, loc)
+        if t is BIT and section not in BIT_SECTIONS:
+            raise PlcLoadError(loc, f"{names[0][0]} : BIT in {section.value}", _BIT_HINT)
         texts = meta_comments(item) + comments.get(loc.line, [])
         attrs = pragma_attributes(texts)
         comment = comment_text(comments.get(loc.line, []) or meta_comments(item))

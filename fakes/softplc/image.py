@@ -207,6 +207,9 @@ class MemoryImage:
                 )
                 if field is None or field.type is None or field.decl is None:
                     raise ImageError(ERR_NOT_FOUND, f"{spelled} has no member {step.group(1)}")
+                if field.bit is not None:  # shares its byte with other BITs: no byte of its own
+                    raise ImageError(ERR_NOT_FOUND, f"{spelled}.{field.name} is a BIT: read "
+                                     f"{spelled}, whose bytes hold it")  # fmt: skip
                 offset += field.offset
                 spelled += "." + field.name
                 dt, decl = field.type, field.decl

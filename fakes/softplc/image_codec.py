@@ -221,14 +221,15 @@ class StructPlan(Plan):
 
     def pack_into(self, buf: bytearray, pos: int, value: Any) -> None:
         for off, name, plan in self.members:
-            plan.pack_into(buf, pos + off, None if name is None else getattr(value, name))
+            v = None if name is None else value if name is _SELF else getattr(value, name)
+            plan.pack_into(buf, pos + off, v)
 
     def read_into(self, value: Any, start: int, end: int, buf: bytearray, pos: int) -> None:
         for off, name, plan in self.members:
             m_end = off + plan.size
             if m_end <= start or off >= end:
                 continue
-            v = None if name is None else getattr(value, name)
+            v = None if name is None else value if name is _SELF else getattr(value, name)
             lo, hi = max(start, off), min(end, m_end)
             plan.read_into(v, lo - off, hi - off, buf, pos + lo - start)
 
@@ -241,6 +242,29 @@ class StructPlan(Plan):
                 continue
             lo, hi = max(start, off), min(end, m_end)
             plan.write(value, name, lo - off, data[lo - start : hi - start], pending)
+
+
+class BitsPlan(Plan):
+    """The byte that a run of BIT members shares (bit n: the n-th of them); its members are
+    attributes of the struct value itself."""
+
+    size = 1
+
+    def __init__(self, bits: list[tuple[int, str]]) -> None:
+        self.bits = bits  # (bit, attribute)
+
+    def pack_into(self, buf: bytearray, pos: int, value: Any) -> None:
+        buf[pos] = sum(1 << b for b, name in self.bits if getattr(value, name))
+
+    def write(self, holder: Any, key: Any, start: int, data: bytes, pending: Pending) -> None:
+        assert key is _SELF and start == 0 and len(data) == 1
+        for b, name in self.bits:
+            new = bool(data[0] >> b & 1)
+            if new != bool(getattr(holder, name)):
+                pending.append((holder, name, new))
+
+
+_SELF: Any = object()  # a StructPlan member that is the struct value itself (a BitsPlan)
 
 
 class FlatStructPlan(Plan):
@@ -393,7 +417,14 @@ class PlanCompiler:
         if leaves is not None and not (isinstance(t, StructType) and t.is_union):
             return FlatStructPlan(size, leaves, t.name)
         members: list[tuple[int, str | None, Plan]] = []
+        bits: dict[int, BitsPlan] = {}
         for f in self.layouts.fields(t):
+            if f.bit is not None:  # BIT members: one plan per byte they share
+                if f.offset not in bits:
+                    bits[f.offset] = BitsPlan([])
+                    members.append((f.offset, _SELF, bits[f.offset]))
+                bits[f.offset].bits.append((f.bit, f.name))
+                continue
             if f.hidden:
                 members.append((f.offset, None, HiddenPointerPlan(hidden_token(t.name, f.name))))
                 continue
@@ -426,7 +457,7 @@ class PlanCompiler:
         if not isinstance(t, (StructType, PouType)):
             return None
         for f in self.layouts.fields(t):
-            if len(out) >= budget:
+            if len(out) >= budget or f.bit is not None:  # BITs: member by member
                 return None
             if f.hidden:
                 token = hidden_token(t.name, f.name)

@@ -11,6 +11,7 @@ so a client can look up any member's type by name.
 from __future__ import annotations
 
 from fakes.softplc import tables as t
+from fakes.softplc.declarations import BIT
 from fakes.softplc.layout import Layouts, resolve
 from fakes.softplc.model import (
     POINTER_SIZE,
@@ -91,6 +92,8 @@ def _type_name(dt: DataType) -> str:
 
 
 def _entry(layouts: Layouts, dt: DataType) -> DataTypeEntry:
+    if dt is BIT:  # TwinCAT's own elementary BIT (here a BOOL the layout packs)
+        return DataTypeEntry("BIT", 1, t.ADST_BIT, flags=ADSDATATYPEFLAG_DATATYPE)
     size = layouts.size_align(dt)[0]
     if isinstance(dt, AliasType):
         return DataTypeEntry(
@@ -162,7 +165,7 @@ def _entry(layouts: Layouts, dt: DataType) -> DataTypeEntry:
 
 def _children(layouts: Layouts, dt: DataType) -> list[DataType]:
     if isinstance(dt, AliasType):
-        return [dt.target]
+        return [] if dt is BIT else [dt.target]
     if isinstance(dt, EnumType):
         return [dt.base]
     if isinstance(dt, ArrayType):

@@ -25,6 +25,11 @@ Pure computation on ``model`` records (no values, no I/O). The rules, and where 
   FB_AdjustAssertFailureMessageToMax252CharLength lists its VAR CONSTANT
   MSG_FMT_STRING_MAX_NUMBER_OF_CHARACTERS at bit 11568); VAR_TEMP (stack) and VAR_STAT (one
   static copy per type) are not.
+- BIT (only in a STRUCT or FUNCTION_BLOCK): one bit; BIT members declared one after another share
+  a byte, the first in its least significant bit, a ninth starts the next byte, and the member
+  after them starts at the next byte (InfoSys "BIT": "BIT elements, which are declared
+  sequentially, are consolidated to bytes"; Tc3_BA2_Common's ST_BA_Byte, eight BITs, is a byte).
+  A BIT run is byte aligned; in a UNION a BIT takes a byte like BOOL.
 - Interface variables, POINTER TO and REFERENCE TO are POINTER_SIZE bytes, aligned to it.
 
 Areas: TwinCAT assigns each variable its own offset, in an order of its own choosing (in a
@@ -42,6 +47,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from fakes.softplc.declarations import BIT
 from fakes.softplc.model import (
     POINTER_SIZE,
     AliasType,
@@ -96,6 +102,7 @@ class Field:
     decl: VarDecl | None
     hidden: bool = False
     in_out: bool = False
+    bit: int | None = None  # a BIT member: its bit (0 = least significant) of byte ``offset``
 
 
 @dataclass(frozen=True)
@@ -253,7 +260,16 @@ class Layouts:
         else:
             members = list(t.members)
         union_size = 0
+        bit = 0  # next free bit of the byte at ``offset`` while BIT members follow each other
         for v in members:
+            if v.type is BIT and not (isinstance(t, StructType) and t.is_union):
+                if bit == 8:  # a ninth BIT in a row starts the next byte
+                    offset, bit = offset + 1, 0
+                fields.append(Field(v.name, v.type, offset, 1, v, bit=bit))
+                bit += 1
+                continue
+            if bit:  # the member after a run of BITs starts after the byte they share
+                offset, bit = offset + 1, 0
             if v.section is VarSection.IN_OUT:
                 size, natural = POINTER_SIZE, POINTER_SIZE
             else:
@@ -268,6 +284,8 @@ class Layouts:
                 fields.append(Field(v.name, v.type, offset, size, v, in_out=in_out))
                 offset += size
             max_align = max(max_align, align)
+        if bit:
+            offset += 1
         if isinstance(t, StructType) and t.is_union:
             offset = max(offset, union_size)
         return fields, _align_up(offset, max_align), max_align
@@ -310,6 +328,11 @@ def lay_out_program(model: ProgramModel, layouts: Layouts | None = None) -> Imag
         offset = start
         for v in decls:
             full = f"{owner}.{v.name}"
+            if v.type is BIT:
+                where = f" ({v.source})" if v.source else ""
+                raise LayoutError(
+                    f"{full}{where}: BIT outside a STRUCT or FUNCTION_BLOCK; use BOOL"
+                )
             if v.section is VarSection.IN_OUT:
                 size, align = POINTER_SIZE, POINTER_SIZE
             else:
