@@ -49,9 +49,12 @@ def main() -> int:
     if args.cold:
         from benchmarks.bench_softplc import CELL_PLC, cold_load
 
+        load_before = os.getloadavg()[0]
         cold["wall_s"], cold["cpu_s"] = cold_load(CELL_PLC)
+        cold["load_average"] = max(load_before, os.getloadavg()[0])  # the wall time depends on it
         print(f"cold load of plc/ (empty parse cache): {cold['wall_s']:.1f} s wall, "
-              f"{cold['cpu_s']:.1f} s CPU on {os.cpu_count()} cores (target: <= 10 s)")  # fmt: skip
+              f"{cold['cpu_s']:.1f} s CPU on {os.cpu_count()} cores, load average up to "
+              f"{cold['load_average']:.1f} (target: <= 10 s)")  # fmt: skip
 
     t0 = time.perf_counter()
     drv = CellDriver(new_cell(args.plant, 0.0, 19163.0))
