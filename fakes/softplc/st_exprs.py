@@ -65,6 +65,7 @@ class Grammar:
     def __init__(self, parser: lark.Lark) -> None:
         callbacks = parser._callbacks
         self.rules: dict[tuple[str, tuple[str, ...]], Any] = {}
+        self._helpers: dict[tuple[str, tuple[str, ...]], str] = {}
         seen: dict[tuple[str, tuple[str, ...]], Any] = {}
         for rule in parser.rules:
             key = (rule.origin.name, tuple(s.name for s in rule.expansion))
@@ -78,6 +79,13 @@ class Grammar:
 
     def helper(self, origin: str, pattern: tuple[str, ...]) -> str:
         """The name lark gave the repetition helper at ``*`` in ``origin``'s ``pattern``."""
+        key = (origin, pattern)
+        name = self._helpers.get(key)
+        if name is None:
+            name = self._helpers[key] = self._find_helper(origin, pattern)
+        return name
+
+    def _find_helper(self, origin: str, pattern: tuple[str, ...]) -> str:
         found: list[str] = []
         for o, names in self.rules:
             if o == origin and len(names) == len(pattern):
