@@ -111,9 +111,8 @@ def scan(text: str, terms: Terminals, lo: int = 0, hi: int | None = None) -> lis
                 return None
             i = j + 1
             continue
-        if c.isalpha() or c == "_":
-            m = _WORD.match(text, i)
-            assert m is not None
+        m = _WORD.match(text, i)
+        if m is not None:
             word, key = m.group(0), m.group(0).upper()
             ident = terms.identifier.match(text, i)
             kind = WORD if ident is not None and ident.end() == m.end() else KEYWORD
@@ -131,9 +130,8 @@ def scan(text: str, terms: Terminals, lo: int = 0, hi: int | None = None) -> lis
                     out.append(Tok(DURATION, m.group(0), m.group(0), i, m.end()))
                     i = m.end()
             continue
-        if c.isdigit() and text.startswith("#", _DIGITS.match(text, i).end()):  # type: ignore[union-attr]
-            m = _DIGITS.match(text, i)
-            assert m is not None
+        m = _DIGITS.match(text, i)
+        if m is not None and text.startswith("#", m.end()):
             based = _BASED.get(m.group(0))
             if based is None:
                 return None
@@ -145,7 +143,7 @@ def scan(text: str, terms: Terminals, lo: int = 0, hi: int | None = None) -> lis
             out.append(Tok(NUMBER, m.group(0), m.group(0), i, m.end()))
             i = m.end()
             continue
-        if c.isdigit():
+        if m is not None:
             m = terms.real_fixed.match(text, i)
             if m is None:
                 m = terms.real_exp.match(text, i)

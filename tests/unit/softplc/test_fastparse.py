@@ -98,7 +98,7 @@ CASE n OF
     0: ;
     1, 2..3, -4: x := 1; y := 2;
     cA, E_S.A, E_S#B: IF a THEN RETURN; END_IF
-    cA..cB, E_S.C..E_S.D:
+    cA..cB, E_S.C..E_S.D, -5..-1:
 ELSE
     EXIT;
 END_CASE;
@@ -141,6 +141,9 @@ def test_the_constructs_it_reads_give_earleys_trees() -> None:
         "x := a := b;",
         "q := a^.b^; x := a[1]^.c;",  # Earley puts the ^ on either side of the . by context
         "x := 1 (* unterminated",
+        "x := aä;",  # not ST: Earley's syntax error
+        "x := a\xa0+ b;",
+        "CASE x OF 16#10: a := 1; END_CASE",
     ],
 )
 def test_what_it_is_not_sure_of_goes_to_earley(text: str) -> None:
