@@ -54,10 +54,18 @@ def body_spans(text: str) -> list[tuple[int, int]]:
     return spans
 
 
+Parse = Callable[[str, str], Any]  # (text, start rule) -> lark tree
+
+
 def parse_with_bodies(
-    text: str, start: str, earley: lark.Lark, fast_body: Callable[[str, int, int], Any | None]
+    text: str,
+    start: str,
+    earley: Parse,
+    plain: Parse,
+    fast_body: Callable[[str, int, int], Any | None],
 ) -> Any:
-    """Earley's tree of ``text``, the bodies that ``fast_body(text, lo, hi)`` reads put in."""
+    """``earley``'s tree of ``text``, the bodies that ``fast_body(text, lo, hi)`` reads put in;
+    ``plain`` (Earley alone) where that cannot be done."""
     cuts: list[tuple[int, int, Any]] = []  # (start, end, fast tree) in text coordinates
     for lo, hi in body_spans(text):
         if not text[lo:hi].strip():
@@ -66,7 +74,7 @@ def parse_with_bodies(
         if tree is not None:
             cuts.append((lo, hi, tree))
     if not cuts:
-        return earley.parse(text, start=start)
+        return earley(text, start)
     pieces: list[str] = []
     prev = 0
     stand_ins: dict[int, Any] = {}  # masked offset of a stand-in's "x" -> the real body
@@ -85,12 +93,12 @@ def parse_with_bodies(
         prev = hi
     pieces.append(text[prev:])
     try:
-        masked = earley.parse("".join(pieces), start=start)
+        masked = earley("".join(pieces), start)
     except lark.LarkError:  # report the error on the text as written
-        return earley.parse(text, start=start)
+        return plain(text, start)
     tree, found = _restore(masked, stand_ins, marks, deltas)
     # a stand-in Earley read in some other way: the text as written, all by Earley
-    return tree if found == len(stand_ins) else earley.parse(text, start=start)
+    return tree if found == len(stand_ins) else plain(text, start)
 
 
 def _restore(

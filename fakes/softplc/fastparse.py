@@ -247,15 +247,14 @@ class StatementParser(ExprParser):
 
 class FastParser:
     """Stands in for blark's lark parser (``parse(text, start=...)``, ``options``): statement
-    lists it reads exactly are built here, everything else goes to Earley."""
+    lists and FB/METHOD declaration parts it reads exactly are built here; in other texts the
+    POU bodies and simple VAR lines it reads are spliced into Earley's tree of the rest."""
 
     def __init__(self, earley: lark.Lark) -> None:
         self.earley = earley
         self.options = earley.options
         self.terminals = Terminals(earley)
         self.grammar = Grammar(earley)
-        self.fast = 0  # sections built here / given to Earley (for the benchmarks)
-        self.slow = 0
 
     def try_fast(self, text: str, start: str) -> Any | None:
         """The tree of ``text``, or None where Earley must parse it."""
@@ -290,20 +289,17 @@ class FastParser:
         if on_error is None and start == "statement_list":
             tree = self.try_fast(text, start)
             if tree is not None:
-                self.fast += 1
                 return tree
         elif on_error is None:  # declarations and library texts: bodies, declarations here
             whole = self.declaration_part(text, start)
             if whole is not None:
-                self.fast += 1
                 return whole
-            earley = self.earley
 
-            class _Decls:  # Earley for the rest of the text, the declarations read here
-                @staticmethod
-                def parse(masked: str, start: str) -> Any:
-                    return parse_with_decls(masked, start, earley, self.terminals)
+            def rest(masked: str, start: str) -> Any:  # what is left, with the VAR lines masked
+                return parse_with_decls(masked, start, self.earley, self.terminals)
 
-            return parse_with_bodies(text, start, _Decls, self.statements)  # type: ignore[arg-type]
-        self.slow += 1
+            def plain(original: str, start: str) -> Any:
+                return self.earley.parse(original, start=start)
+
+            return parse_with_bodies(text, start, rest, plain, self.statements)
         return self.earley.parse(text, start=start, on_error=on_error)

@@ -1,11 +1,14 @@
-"""blark's Earley parser for TwinCAT Structured Text, set up to spend less time per character.
+"""The parser the soft PLC hands blark: the exact fast parser first, blark's Earley parser for
+the rest, set up to spend less time per character.
 
-Touches only lark objects in this process: the grammar symbols of the parser built here get
-plain ``str`` names, and lark's ``Symbol``/``Rule`` equality first tries identity. Neither
-changes what any comparison answers, so the trees are the ones blark's own parser builds; they
-only remove Python-level calls from the Earley completer's inner loop, which compares the
-symbol each item of a column expects with the symbol just completed (most of the cold parse of
-a project is spent there: ``Symbol.__eq__`` and, through the names, ``Token.__eq__``).
+Touches only lark objects in this process. fakes.softplc.fastparse reads statement lists and
+declaration parts itself and builds the trees through the grammar's own callbacks; what it is
+not sure of goes to Earley. For Earley, the grammar symbols of the parser built here get plain
+``str`` names, and lark's ``Symbol``/``Rule`` equality first tries identity. Neither changes what
+any comparison answers, so the trees are the ones blark's own parser builds; they only remove
+Python-level calls from the Earley completer's inner loop, which compares the symbol each item
+of a column expects with the symbol just completed (``Symbol.__eq__`` and, through the names,
+``Token.__eq__``).
 """
 
 from __future__ import annotations
