@@ -190,7 +190,10 @@ def parse_with_decls(text: str, start: str, earley: lark.Lark, terms: Terminals)
         chars[lo : lo + len(_STAND_IN)] = _STAND_IN
     if not trees:
         return earley.parse(text, start=start)
-    masked = earley.parse("".join(chars), start=start)
+    try:
+        masked = earley.parse("".join(chars), start=start)
+    except lark.LarkError:  # the error as Earley reports it on the text as written
+        return earley.parse(text, start=start)
     found = 0
 
     def walk(n: Any) -> Any:

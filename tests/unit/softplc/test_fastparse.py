@@ -305,3 +305,14 @@ def test_a_syntax_error_in_a_library_body_names_its_line() -> None:
     assert res.exception is not None and plain.exception is not None
     assert str(res.exception) == str(plain.exception)
     assert getattr(res.exception, "line", None) == getattr(plain.exception, "line", None)
+
+
+def test_a_syntax_error_next_to_masked_declarations_is_earleys() -> None:
+    text = DECLS.replace("    t : TIME := T#1S;", "    t : TIME := ;")  # no initial value
+    start = "function_block_type_declaration"
+    fast = get_parser()
+    with pytest.raises(lark.LarkError) as ours:
+        fast.parse(text, start=start)
+    with pytest.raises(lark.LarkError) as theirs:
+        fast.earley.parse(text, start=start)
+    assert str(ours.value) == str(theirs.value)
