@@ -1,11 +1,14 @@
-"""blark's Earley parser for TwinCAT Structured Text, set up to spend less time per character.
+"""The parser the soft PLC hands blark: the exact fast parser first, blark's Earley parser for
+the rest, set up to spend less time per character.
 
-Touches only lark objects in this process: the grammar symbols of the parser built here get
-plain ``str`` names, and lark's ``Symbol``/``Rule`` equality first tries identity. Neither
-changes what any comparison answers, so the trees are the ones blark's own parser builds; they
-only remove Python-level calls from the Earley completer's inner loop, which compares the
-symbol each item of a column expects with the symbol just completed (most of the cold parse of
-a project is spent there: ``Symbol.__eq__`` and, through the names, ``Token.__eq__``).
+Touches only lark objects in this process. fakes.softplc.fastparse reads statement lists and
+declaration parts itself and builds the trees through the grammar's own callbacks; what it is
+not sure of goes to Earley. For Earley, the grammar symbols of the parser built here get plain
+``str`` names, and lark's ``Symbol``/``Rule`` equality first tries identity. Neither changes what
+any comparison answers, so the trees are the ones blark's own parser builds; they only remove
+Python-level calls from the Earley completer's inner loop, which compares the symbol each item
+of a column expects with the symbol just completed (``Symbol.__eq__`` and, through the names,
+``Token.__eq__``).
 """
 
 from __future__ import annotations
@@ -16,7 +19,9 @@ import blark.parse as bparse
 import lark
 import lark.grammar
 
-_PARSER: lark.Lark | None = None
+from fakes.softplc.fastparse import FastParser
+
+_PARSER: FastParser | None = None
 _SYMBOL_EQ: Any = lark.grammar.Symbol.__eq__
 _RULE_EQ: Any = lark.grammar.Rule.__eq__
 
@@ -38,9 +43,10 @@ def _identity_first() -> None:
         lark.grammar.Rule.__eq__ = _rule_eq  # type: ignore[method-assign]
 
 
-def get_parser() -> lark.Lark:
+def get_parser() -> FastParser:
     """The parser ``parse_source_code``/``parse`` get as ``parser=``: blark's grammar and
-    options (a new instance, blark's shared one is left as it is)."""
+    options (a new instance, blark's shared one is left as it is), statement lists read by the
+    exact fast parser where it can (fakes.softplc.fastparse), the rest by Earley."""
     global _PARSER
     if _PARSER is None:
         _identity_first()
@@ -51,5 +57,5 @@ def get_parser() -> lark.Lark:
             for sym in (rule.origin, *rule.expansion):
                 if type(sym.name) is not str:
                     sym.name = str(sym.name)
-        _PARSER = parser
+        _PARSER = FastParser(parser)
     return _PARSER
