@@ -1,9 +1,9 @@
 """Mutation testing of the PLC program: how many small edits of plc/ the tests notice.
 
     python scripts/mutate_plc.py [--files Safety FB_ParamManager ...] [--sample N] [--seed S]
-                                 [--ops negate,compare,...] [--no-integration] [--jobs N]
+                                 [--ops negate,compare,...] [--no-integration]
                                  [--report out/mutation/plc.md] [--only ID ...] [--shard K/N]
-                                 [--resume] [--list]
+                                 [--resume] [--shuffle SEED] [--stop-after MIN] [--list]
 
 Each mutant (scripts/st_mutants.py: a negated or dropped condition, a turned comparison, a
 dropped statement, a changed constant, a swapped enum member) of the selected files is compiled
@@ -17,7 +17,7 @@ equivalent (a line "- `ID`: reason") count as neither killed nor survived.
 Prints one line per surviving mutant (file:line, operator, the mutated line, its ID), then the
 score per folder and overall, and writes the same as Markdown to --report. Reads plc/, writes
 only under out/mutation/ (and the soft PLC's parse cache for the unmutated files). Slow: a full
-run is 1480 mutants at 2-8 CPU-s each, so it is run before a change to those folders is called
+run is 1865 mutants at about 2 CPU-s each, so it is run before a change to those folders is called
 done, not in CI; select files and sample to bound a run. Run it under ``nice``.
 """
 
