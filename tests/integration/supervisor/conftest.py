@@ -109,9 +109,9 @@ Cell = ServedCell | ConfiguredCell
 @pytest.fixture(
     scope="module", params=["sim", pytest.param("hardware", marks=pytest.mark.hardware)]
 )
-def cell(request: pytest.FixtureRequest) -> Iterator[Cell]:
-    """The cell a test module runs against, left IDLE by each test: the simulated cell in
-    real time, and a real one when CELLCTL_TARGET names it (``pytest -m hardware``)."""
+def module_cell(request: pytest.FixtureRequest) -> Iterator[Cell]:
+    """The cell a test module runs against: the simulated cell in real time, and a real one
+    when CELLCTL_TARGET names it (``pytest -m hardware``)."""
     if request.param == "hardware":
         yield ConfiguredCell(os.environ["CELLCTL_TARGET"])
         return
@@ -120,6 +120,40 @@ def cell(request: pytest.FixtureRequest) -> Iterator[Cell]:
         yield served
     finally:
         served.stop()
+
+
+@pytest.fixture
+def cell(module_cell: Cell) -> Iterator[Cell]:
+    """The module's cell, handed to the next test IDLE: a test that ends with the simulated
+    cell in FAULT (a supervisor starved past the heartbeat timeout correctly loses its pass)
+    would otherwise fail the tests after it. A real cell's fault is left for its operator."""
+    yield module_cell
+    if isinstance(module_cell, ServedCell) and module_cell.process.poll() is None:
+        back_to_idle(module_cell)
+
+
+RESET_TIMEOUT_S = 30.0  # a retract under way ends first; the PLC's reset takes 0.1 s
+
+
+def back_to_idle(cell: ServedCell | ConfiguredCell) -> dict[str, Any]:
+    """Bring the cell to IDLE as an operator would, through the contract: a fault is reset
+    (``cellctl reset``, accepted only once its condition has cleared), any other state is
+    stopped (``cellctl stop``). Raises AssertionError, with the PLC's answer, when it stays."""
+    s = status(cell)
+    if s["state"] == "IDLE":
+        return s
+    if s["state"] not in ("FAULT", "ARMED"):  # motion: let the pass or retract end first
+        s = wait_for_state(cell, ("IDLE", "FAULT", "ARMED"), RESET_TIMEOUT_S)
+    if s["state"] != "IDLE":
+        out = cellctl("reset" if s["state"] == "FAULT" else "stop", *cell.args)
+        if out.returncode != 0:
+            raise AssertionError(
+                f"the cell stays in {s['state']} (fault {s['fault']}): {out.stderr.strip()}"
+            )
+        s = wait_for_state(cell, ("IDLE",), RESET_TIMEOUT_S)
+    if s["state"] != "IDLE":
+        raise AssertionError(f"the cell did not come back to IDLE: {s['state']}, {s['fault']}")
+    return s
 
 
 def cellctl(*args: str, timeout: float = COMMAND_TIMEOUT_S) -> subprocess.CompletedProcess[str]:
