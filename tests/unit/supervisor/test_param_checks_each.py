@@ -9,13 +9,21 @@ gives them) and the figures. A value exactly at a bound the README allows must p
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import pytest
 
 from cellctl.declarations import load_declarations
-from cellctl.param_checks import CheckResult, ParamIssue, check_block, range_issues
+from cellctl.param_checks import (
+    CheckResult,
+    ParamIssue,
+    check_block,
+    describe_reject,
+    range_issues,
+)
 from cellctl.params import ParamBlock
+from drivers.plc_types import PlcTypeTable
 
 TABLE = load_declarations()
 DEFAULTS = ParamBlock.defaults(TABLE)
@@ -200,6 +208,20 @@ VIOLATIONS: list[tuple[dict[str, Any], list[Expected]]] = [
          "10 % of it in the surface plane), unless fTraverseLength is 0; "
          "got fTraverseDirX = 0.09, fTraverseDirY = 0, fTraverseDirZ = 1"),
     ]),
+    # exactly 10 % of it in the plane, as LREAL computes it: not more, so refused
+    ({"fTraverseDirX": 1.0, "fTraverseDirZ": 9.9498743710662}, [
+        ("TRAVERSE", ("fTraverseDirX", "fTraverseDirY", "fTraverseDirZ"),
+         "TRAVERSE: the traverse direction must not lie along the surface normal (more than "
+         "10 % of it in the surface plane), unless fTraverseLength is 0; "
+         "got fTraverseDirX = 1, fTraverseDirY = 0, fTraverseDirZ = 9.949874371"),
+    ]),
+    # the share is of the direction's own length, whatever that length is
+    ({"fTraverseDirX": 0.5, "fTraverseDirZ": 10.0}, [
+        ("TRAVERSE", ("fTraverseDirX", "fTraverseDirY", "fTraverseDirZ"),
+         "TRAVERSE: the traverse direction must not lie along the surface normal (more than "
+         "10 % of it in the surface plane), unless fTraverseLength is 0; "
+         "got fTraverseDirX = 0.5, fTraverseDirY = 0, fTraverseDirZ = 10"),
+    ]),
     ({"fIncrementsPerMetre": 0.0}, [("SCALING", ("fIncrementsPerMetre",),
         "SCALING: fIncrementsPerMetre must be > 0; got fIncrementsPerMetre = 0 increments/m")]),
     ({"fCountsPerNewton": 0.0}, [("SCALING", ("fCountsPerNewton",),
@@ -232,7 +254,20 @@ AT_THE_BOUNDS: list[dict[str, Any]] = [
     {"fTraverseLength": 0.0, "fTraverseDirX": 0.0, "fTraverseDirZ": 1.0},
     # 0.11 of it in the surface plane: 1.2 % of its square
     {"fTraverseDirX": 0.11, "fTraverseDirZ": 1.0},
+    {"fTraverseDirX": 2.0, "fTraverseDirZ": 10.0},  # 2 of its 10.2 in the plane
+    # the projection onto a normal of length 1.0099 divides by that length
+    {"fSurfaceNormalZ": 1.0099, "fTraverseDirX": 0.15, "fTraverseDirZ": 1.0},
     {"fToolMass": 0.0}, {"nSensorStaleCycles": 1}, {"nTareSamples": 1},
+    # any positive value where the bound is "> 0", however small
+    *({name: 0.5} for name in ("fMassD", "fStiffnessFree", "fStiffnessContact", "fForceDesired",
+                               "fReleaseForce", "fSettleBand", "fOmega", "fAccelMax", "fTauHat",
+                               "fSecantLowForce", "fHeartbeatTimeout", "fIncrementsPerMetre",
+                               "fCountsPerNewton", "fCountsPerNewtonMetre")),
+    {"fRlsMinStep": 1e-9, "fEpsilon": 1e-9, "fNu": 1e-9, "fSearchDepth": 1e-9,
+     "fDriveEnableTimeout": 1e-9, "fRetractHeight": 1e-9, "fRetractSpeed": 1e-9,
+     "fTraverseFeed": 1e-9, "fDelta": -1e-9},
+    {"fForceLimit": 3.5, "fForceDesired": 3.25, "fStiffnessMin": 0.5, "fStiffnessInit": 0.5,
+     "fVelocityLimit": 0.05, "fVelocityMax": 0.05},
 ]  # fmt: skip
 
 
@@ -304,3 +339,42 @@ def test_the_first_reject_skips_the_precheck_findings() -> None:
     assert CheckResult((), (issue("DAMPING"),)).ok
     assert not CheckResult((issue("SETTLING"),), ()).ok
     assert CheckResult((), ()).first_reject == "NONE"
+
+
+def test_an_undeclared_strategy_name_is_reported_without_a_figure() -> None:
+    values = {name: DEFAULTS[name] for name in DEFAULTS}
+    block = ParamBlock(TABLE, {**values, "eStrategy": "BOGUS"})
+    found = list(range_issues(block))
+    assert [(i.reason, i.fields, i.message, i.figures) for i in found] == [
+        (
+            "STRATEGY",
+            ("eStrategy",),
+            "STRATEGY: eStrategy must be one of IMPEDANCE_ONLY, MODULATED_APPROACH, "
+            "MODULATED_THROUGHOUT, GUARDED; got eStrategy = BOGUS",
+            {},
+        )
+    ]
+
+
+def test_the_verdict_in_words_joins_every_finding_of_its_reason() -> None:
+    bad = DEFAULTS.with_values({"fMassD": 0.0, "fDampingD": -1.0, "fKv": -1.0})
+    assert describe_reject("IMPEDANCE", bad) == (
+        "IMPEDANCE: fMassD (M_d) must be > 0; got fMassD = 0 N*s^3/m; "
+        "IMPEDANCE: fDampingD must be >= 0; got fDampingD = -1 N*s^2/m"
+    )
+
+
+def test_the_verdict_in_words_takes_the_meaning_from_the_blocks_own_declarations() -> None:
+    """A block read from a target carries that target's E_ParamReject and its comments; a
+    table without the enum (an older upload) falls back to the plc/ declarations."""
+    own = replace(TABLE.enum("E_ParamReject"), comments={"FORCE": "the target's own words"})
+    theirs = PlcTypeTable(enums={**TABLE.enums, "E_ParamReject": own}, structs=TABLE.structs)
+    values = {name: DEFAULTS[name] for name in DEFAULTS}
+    assert describe_reject("FORCE", ParamBlock(theirs, values)) == "FORCE: the target's own words"
+    without = {k: v for k, v in TABLE.enums.items() if k != "E_ParamReject"}
+    older = ParamBlock(PlcTypeTable(enums=without, structs=TABLE.structs), values)
+    assert describe_reject("FORCE", older) == "FORCE: 0 < fForceDesired < fForceLimit"
+    assert describe_reject("BOGUS", meanings={}) == ("BOGUS: not a reason the PLC program declares")
+    assert describe_reject("FORCE", meanings={"FORCE": ""}) == (
+        "FORCE: not a reason the PLC program declares"
+    )

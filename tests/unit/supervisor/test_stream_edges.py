@@ -17,6 +17,10 @@ from cellctl.declarations import load_declarations
 from cellctl.samples import SAMPLE_DTYPE
 from cellctl.stream import Gap, SampleStream, to_rows
 from drivers.ads_symbols import Location, numpy_dtype
+from tests.unit.supervisor.test_stream import READABLE as PLAIN_READABLE
+from tests.unit.supervisor.test_stream import RING_SIZE as PLAIN_SIZE
+from tests.unit.supervisor.test_stream import TYPES as PLAIN
+from tests.unit.supervisor.test_stream import RacingPlc, RingPlc
 
 TABLE = load_declarations()
 ST_SAMPLE = numpy_dtype(TABLE, "ST_Sample")
@@ -125,3 +129,103 @@ def test_a_member_an_older_program_lacks_reads_as_nan() -> None:
     assert rows.dtype == SAMPLE_DTYPE
     assert rows["cycle"].tolist() == [7, 8] and rows["fz"].tolist() == [1.5, -2.5]
     assert np.isnan(rows["fx"]).all() and np.isnan(rows["stiffness_n_per_m"]).all()
+
+
+# ---- the read-by-name path: the edges of the counting rules -----------------------------------
+
+
+def test_a_first_poll_without_start_reads_from_then_on() -> None:
+    plc = RingPlc(count=40, cycle=40)
+    stream = SampleStream(plc, PLAIN)
+    first = stream.poll()  # no start(): the first poll starts the stream
+    assert first.dtype == SAMPLE_DTYPE and len(first) == 0
+    plc.step(3)
+    assert stream.poll()["cycle"].tolist() == [40, 41, 42]
+
+
+def test_a_restart_returns_empty_rows_of_the_sample_dtype() -> None:
+    plc = RingPlc(count=1000, cycle=1000)
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.count = 5
+    rows = stream.poll()
+    assert rows.dtype == SAMPLE_DTYPE and len(rows) == 0
+
+
+@pytest.mark.parametrize(
+    ("ahead", "restart"),
+    [(UDINT // 2, True), (UDINT // 2 - 1, False), (UDINT // 3 + 10, False), (UDINT - 1, True)],
+)
+def test_a_count_half_the_modulus_or_more_ahead_is_a_restart(ahead: int, restart: bool) -> None:
+    """Serial-number arithmetic on the UDINT count: less than 2^31 ahead is new samples (here
+    far more than the ring holds: an overrun), 2^31 or more is the count gone backwards."""
+    plc = RingPlc(count=100, cycle=100)
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.count = (100 + ahead) % UDINT
+    rows = stream.poll()
+    if restart:
+        assert (len(rows), stream.lost, stream.gaps) == (0, 0, [])
+    else:
+        assert len(rows) == PLAIN_READABLE
+        assert stream.gaps[0] == Gap(ahead - PLAIN_READABLE, -1, "ring overrun")
+
+
+def test_an_overrun_before_any_sample_was_read_has_no_first_cycle() -> None:
+    plc = RingPlc(count=0, cycle=500)
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.step(PLAIN_SIZE + 5)
+    rows = stream.poll()
+    assert stream.gaps == [Gap(PLAIN_SIZE + 5 - PLAIN_READABLE, -1, "ring overrun")]
+    assert rows["cycle"].tolist() == list(range(500 + PLAIN_SIZE + 5 - PLAIN_READABLE, 521))
+
+
+def test_cycles_skipped_inside_an_overrun_are_counted_as_a_jump_too() -> None:
+    plc = RingPlc(count=0, cycle=0)
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.step(5)
+    stream.poll()  # cycles 0..4
+    plc.step(9)  # cycles 5..13
+    plc.step(16, skip_cycles=10)  # the PLC skipped cycles 14..23, then wrote 24..39
+    rows = stream.poll()
+    # 25 new samples, the newest 14 read (counts 16..29, cycles 26..39): 11 overrun, and the
+    # first sample read is 10 cycles later than the 11 overrun ones account for
+    assert rows["cycle"].tolist() == list(range(26, 40))
+    assert stream.gaps == [Gap(11, 5, "ring overrun"), Gap(10, 16, "cycle jump")]
+    assert stream.lost == 21  # cycles 5..25: all that was not received
+
+
+@pytest.mark.parametrize(("skip", "counted"), [(UDINT // 2 - 2, True), (UDINT // 2 - 1, False)])
+def test_a_cycle_jump_of_less_than_half_the_modulus_is_a_gap(skip: int, counted: bool) -> None:
+    """Between two polls and within one batch: forward by less than 2^31 cycles is a gap,
+    further is the counter gone backwards (a new program), not a loss."""
+    plc = RingPlc(cycle=10)
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.step(2)
+    stream.poll()
+    plc.step(1, skip_cycles=skip + 1)  # between polls: the next cycle is 12 + skip + 1
+    stream.poll()
+    plc.step(1)
+    plc.step(1, skip_cycles=skip + 1)  # inside one batch
+    stream.poll()
+    jumps = [g.lost for g in stream.gaps if g.reason == "cycle jump"]
+    assert jumps == ([skip + 1, skip + 1] if counted else [])
+
+
+def test_a_read_raced_down_to_its_last_row_keeps_that_row() -> None:
+    plc = RacingPlc(during=15)  # rewrites all but the newest slot of a full read
+    stream = SampleStream(plc, PLAIN)
+    stream.start()
+    plc.step(PLAIN_READABLE)
+    plc.armed = True
+    rows = stream.poll()
+    assert rows["cycle"].tolist() == [PLAIN_READABLE - 1]
+    assert stream.gaps == [Gap(PLAIN_READABLE - 1, 0, "overwritten while read")]
+    # the race wrote cycles 14..28; one more makes 16 unread, two more than a read takes
+    plc.step(1)
+    assert stream.poll()["cycle"].tolist() == list(range(16, 30))
+    assert stream.gaps[1:] == [Gap(2, PLAIN_READABLE, "ring overrun")]
+    assert stream.lost == PLAIN_READABLE - 1 + 2
