@@ -209,3 +209,20 @@ def test_the_declarations_carry_the_readme_numbers_used_here() -> None:
     assert table.enum("E_RejectReason").values["WRONG_STATE"] == 2
     assert table.enum("E_Request").values["DISARM"] == 2
     assert isinstance(table.enum("E_Strategy"), PlcEnum)
+
+
+def test_a_wait_that_reaches_its_deadline_exactly_ends_there() -> None:
+    """The timeout is a bound on the wait: a poll that wakes exactly at the deadline gives up
+    instead of sleeping once more (here each wake-up comes 0.125 s late, exactly)."""
+    plc = ScriptedPlc()
+    plc.asleep = True
+    now_s, waits = [0.0], []
+
+    def late_wait(seconds: float) -> None:
+        waits.append(seconds)
+        now_s[0] += 0.125
+
+    client = CellClient(plc, TYPES, wait=late_wait, clock=lambda: now_s[0], ack_timeout_s=0.25)
+    with pytest.raises(ContractError, match=r"timed out after 0.25 s waiting for the ack"):
+        client.request("ARM")
+    assert (now_s[0], waits) == (0.25, [0.002, 0.002])
