@@ -1,11 +1,19 @@
-"""Edges of the logbook's pure parts: the wrench clock's times and its refusals."""
+"""Edges of the logbook: the wrench clock's times and refusals; the derived channels (state,
+tool, events, diagnostics) message by message, as mcap's own reader and decoder see them."""
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
 
+from cellctl.logbook import LogWriter, read_log
 from cellctl.logbook.wrench import WRENCH_DTYPE, WrenchClock
+from cellctl.samples import empty_samples
 from drivers.netft import Reading, decode_status
 
 
@@ -46,3 +54,108 @@ def test_log_times_are_the_record_times_after_the_anchor_in_whole_ns() -> None:
     got = clock.log_ns(rows, 1_000)
     assert got.dtype == np.int64
     assert got.tolist() == [1_000, 1_000 + 333_333, 1_000 + 666_667, 1_000 + 1_333_333]
+
+
+# ---- the derived channels, read with mcap's own reader ----------------------------------------
+
+T0_S = 12.5  # PLC time of the first row
+RECEIVE_NS = 1_700_000_000_000_000_000  # arrival of the first batch: the log time anchor
+
+
+def derived_rows() -> np.ndarray:
+    """60 rows at 1 ms: ARMED, APPROACH from row 10, contact from row 25 (CONTACT from 30),
+    a contact blip off at row 40..41, and state 9 (no name declared) from row 55."""
+    rows = empty_samples(60)
+    k = np.arange(60)
+    rows["cycle"] = 1000 + k
+    rows["t_s"] = T0_S + k * 0.001
+    rows["state"] = np.select([k < 10, k < 30, k < 55], [1, 2, 3], default=9)
+    rows["contact"] = (k >= 25) & ~((k >= 40) & (k < 42))
+    rows["x"], rows["y"], rows["z"] = 0.001 * k, -0.002 * k, 0.1 - 0.0005 * k
+    return rows
+
+
+def write_derived(path: Path) -> np.ndarray:
+    rows = derived_rows()
+    names = {1: "ARMED", 2: "APPROACH", 3: "CONTACT"}
+    with LogWriter(path, metadata={}, state_names=names, chunk_duration_s=0.01) as log:
+        log.write_samples(rows[:27], RECEIVE_NS)  # a batch boundary inside the contact run
+        log.write_event("info", "start", t_s=T0_S)  # after the anchor: at its PLC time
+        log.write_samples(rows[27:], RECEIVE_NS + 50_000_000)  # late arrival: times by PLC
+        log.write_diagnostics({"lost": 3, "rate_hz": 999.5}, t_s=T0_S + 0.0305)
+        log.write_event("error", "stop", "operator", t_s=T0_S + 0.059)
+    return rows
+
+
+def log_ns(t_s: float) -> int:
+    return RECEIVE_NS + round((t_s - T0_S) * 1e9)
+
+
+def test_state_messages_at_every_change_of_state_or_contact(tmp_path: Path) -> None:
+    path = tmp_path / "derived.mcap"
+    rows = write_derived(path)
+    with path.open("rb") as fh:
+        msgs = list(make_reader(fh, validate_crcs=True).iter_messages(topics=["/cell/state"]))
+    got = [(m.log_time, m.sequence, json.loads(m.data)) for _s, _c, m in msgs]
+    expected = []
+    changes = [(0, "ARMED", False), (10, "APPROACH", False), (25, "APPROACH", True),
+               (30, "CONTACT", True), (40, "CONTACT", False), (42, "CONTACT", True),
+               (55, "9", True)]  # fmt: skip
+    for i, name, contact in changes:
+        t_s = float(rows["t_s"][i])
+        state = int(rows["state"][i])
+        body = {"cycle": 1000 + i, "t_s": t_s, "state": state, "state_name": name,
+                "contact": contact}  # fmt: skip
+        expected.append((log_ns(t_s), 1000 + i, body))
+    assert got == expected
+
+
+def test_tool_poses_at_50_hz_of_plc_time_across_batches(tmp_path: Path) -> None:
+    path = tmp_path / "derived.mcap"
+    rows = write_derived(path)
+    with path.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        tools = [
+            (m.log_time, d) for _s, _c, m, d in reader.iter_decoded_messages(topics=["/cell/tool"])
+        ]
+    # PLC time 12.500 .. 12.559 s: the first row, then the first row of each 20 ms of PLC time
+    picks = [0, 20, 40]
+    assert [t for t, _d in tools] == [log_ns(float(rows["t_s"][i])) for i in picks]
+    for (t, d), i in zip(tools, picks, strict=True):
+        assert d.timestamp.ToNanoseconds() == t
+        assert (d.translation.x, d.translation.y, d.translation.z) == (
+            float(rows["x"][i]),
+            float(rows["y"][i]),
+            float(rows["z"][i]),
+        )
+        assert (d.rotation.x, d.rotation.y, d.rotation.z, d.rotation.w) == (0.0, 0.0, 0.0, 1.0)
+        assert (d.parent_frame_id, d.child_frame_id) == ("world", "tool")
+
+
+def test_events_and_diagnostics_at_their_plc_times(tmp_path: Path) -> None:
+    path = tmp_path / "derived.mcap"
+    write_derived(path)
+    with path.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        decoded = reader.iter_decoded_messages(topics=["/cell/events"])
+        events = [(m.log_time, m.sequence, d.timestamp.ToNanoseconds(), d.level, d.message,
+                   d.name) for _s, _c, m, d in decoded]  # fmt: skip
+    with path.open("rb") as fh:
+        found = make_reader(fh).iter_messages(topics=["/cell/diagnostics"])
+        diags = [(m.log_time, m.sequence, json.loads(m.data)) for _s, _c, m in found]
+    start, stop = log_ns(T0_S), log_ns(T0_S + 0.059)
+    assert events == [
+        (start, 0, start, 2, "start", "cellctl"),
+        (stop, 1, stop, 4, "stop", "operator"),
+    ]
+    at = log_ns(T0_S + 0.0305)
+    assert diags == [(at, 0, {"t_s": T0_S + 0.0305, "lost": 3, "rate_hz": 999.5})]
+    log = read_log(path)
+    assert [(e.level, e.message, e.name, e.log_time_ns) for e in log.events] == [
+        ("info", "start", "cellctl", start),
+        ("error", "stop", "operator", stop),
+    ]
+    assert log.diagnostics == [
+        {"log_time_ns": at, "t_s": T0_S + 0.0305, "lost": 3, "rate_hz": 999.5}
+    ]
+    assert log.channel_counts["/cell/state"] == 7 and log.channel_counts["/cell/tool"] == 3
