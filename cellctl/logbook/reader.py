@@ -281,7 +281,7 @@ def sample_gaps(cycles: np.ndarray) -> tuple[list[dict[str, int]], int]:
     step = np.diff(cycles.astype(np.uint32))  # wraps modulo 2^32 like the PLC counter
     stride = int(np.median(step)) or 1
     at = np.flatnonzero((step != stride) & (step < 2**31))
-    gaps = [{"after_cycle": int(cycles[i]), "missing": int(step[i] // stride - 1)} for i in at]
+    gaps = [{"after_cycle": int(cycles[i]), "missing": int(step[i]) // stride - 1} for i in at]
     gaps = [g for g in gaps if g["missing"] > 0]
     return gaps, sum(g["missing"] for g in gaps)
 
