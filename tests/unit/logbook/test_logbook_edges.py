@@ -11,7 +11,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
-from cellctl.logbook import LogWriter, read_log
+from cellctl.logbook import LogWriter, log_info, read_log, recover, sample_gaps
 from cellctl.logbook.wrench import WRENCH_DTYPE, WrenchClock
 from cellctl.samples import empty_samples
 from drivers.netft import Reading, decode_status
@@ -159,3 +159,77 @@ def test_events_and_diagnostics_at_their_plc_times(tmp_path: Path) -> None:
         {"log_time_ns": at, "t_s": T0_S + 0.0305, "lost": 3, "rate_hz": 999.5}
     ]
     assert log.channel_counts["/cell/state"] == 7 and log.channel_counts["/cell/tool"] == 3
+
+
+# ---- the reader's summaries ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("cycles", "gaps"),
+    [
+        ([7], []),
+        ([5, 6, 8, 9, 13], [(6, 1), (9, 3)]),
+        ([0, 2, 4, 8], [(4, 1)]),  # every other cycle logged: the stride is 2
+        ([0, 2, 5, 7, 9], []),  # 3 cycles on at a stride of 2: no sample is missing
+        ([0, 1, 200, 201], [(1, 198)]),
+        ([2**32 - 2, 2**32 - 1, 1, 2], [(2**32 - 1, 1)]),  # across the UDINT wrap
+        ([10, 3, 4, 5], []),  # the counter went back (a new program): no loss
+        # a cycle logged twice, or a step shorter than the stride, is no gap (and no
+        # underflow of the UDINT step into 2^32 - 1 missing samples)
+        ([5, 5, 5, 8], [(5, 2)]),
+        ([0, 2, 4, 5, 7], []),
+    ],
+)
+def test_sample_gaps(cycles: list[int], gaps: list[tuple[int, int]]) -> None:
+    found, total = sample_gaps(np.array(cycles, dtype=np.uint32))
+    assert found == [{"after_cycle": a, "missing": n} for a, n in gaps]
+    assert total == sum(n for _a, n in gaps)
+
+
+def test_log_info_of_a_known_log(tmp_path: Path) -> None:
+    path = tmp_path / "derived.mcap"
+    write_derived(path)
+    info = log_info(path)
+    assert info.pop("duration_s") == pytest.approx(0.059)
+    assert info == {
+        "file": str(path),
+        "complete": True,
+        "chunks": read_log(path).chunks,
+        "corrupt_chunks": 0,
+        "channels": {"/cell/samples": 60, "/cell/state": 7, "/cell/tool": 3,
+                     "/cell/events": 2, "/cell/diagnostics": 1},
+        "samples": 60,
+        "start_t_s": T0_S,
+        "lost_samples": 0,
+        "gaps": [],
+        "events": 2,
+        "wrench_records": 0,
+        "metadata": {
+            "cellctl.log": {"format": "cellctl-log 1", "chunk_duration_s": "0.01"},
+            "cellctl.state_names": {"1": "ARMED", "2": "APPROACH", "3": "CONTACT"},
+        },
+    }  # fmt: skip
+
+
+def test_recover_reports_what_it_kept(tmp_path: Path) -> None:
+    whole = tmp_path / "whole.mcap"
+    write_derived(whole)
+    data = whole.read_bytes()
+    partial = tmp_path / "cut.mcap.partial"  # a writer that died two thirds through
+    partial.write_bytes(data[: len(data) * 2 // 3])
+    report = recover(tmp_path / "cut.mcap")  # the name the pass was given
+    out = tmp_path / "cut.mcap"
+    log = read_log(out)
+    n = int(log.samples.size)
+    assert 0 < n < 60
+    assert report == {
+        "source": str(partial),
+        "output": str(out),
+        "chunks": log.chunks,
+        "corrupt_chunks": 0,
+        "samples": n,
+        "last_t_s": pytest.approx(T0_S + (n - 1) * 0.001),
+        "dropped_bytes": report["dropped_bytes"],
+    }
+    assert 0 < report["dropped_bytes"] < partial.stat().st_size
+    assert log.samples["cycle"].tolist() == list(range(1000, 1000 + n))
