@@ -14,6 +14,8 @@ import blark.transform as tf
 
 from fakes.softplc.calls import Calls
 from fakes.softplc.declarations import (
+    BIT,
+    BIT_HINT,
     DeclItem,
     TypeTable,
     block_section,
@@ -286,7 +288,10 @@ class ProjectCompiler(ResolveMixin):
             if it.var.section is VarSection.INST:
                 raise PlcLoadError(it.var.source, "VAR_INST", "declare the variable in the FB")
         if info.kind is PouKind.FUNCTION:
+            _no_bits(info.items, f"FUNCTION {info.name}")
             ret = self.types.spec(d.return_type, info.loc) if d.return_type is not None else None
+            if ret is BIT:
+                raise PlcLoadError(info.loc, f"FUNCTION {info.name} : BIT", BIT_HINT)
             fn = CallableInfo(
                 info.name,
                 u.file,
@@ -307,7 +312,10 @@ class ProjectCompiler(ResolveMixin):
             mname = str(mdecl.name)
             loc = loc_of(u.file, mdecl)
             items = self._decl_blocks(mdecl.declarations, u.file, u.comments)
+            _no_bits(items, f"METHOD {info.name}.{mname}")
             ret = self.types.spec(mdecl.return_type, loc) if mdecl.return_type is not None else None
+            if ret is BIT:
+                raise PlcLoadError(loc, f"METHOD {info.name}.{mname} : BIT", BIT_HINT)
             ci = CallableInfo(
                 mname,
                 u.file,
@@ -362,6 +370,7 @@ class ProjectCompiler(ResolveMixin):
         if body is None and decl is None:
             return None
         items = self._decl_blocks(decl.declarations if decl else [], u.file, u.comments)
+        _no_bits(items, f"PROPERTY {info.name}.{pu.name}")
         return CallableInfo(
             pu.name,
             u.file,
@@ -463,6 +472,14 @@ class ProjectCompiler(ResolveMixin):
         from fakes.softplc.codegen import init_code
 
         return init_code(self, g, d.var.type, d.init_node, d.var.source)
+
+
+def _no_bits(items: list[DeclItem], owner: str) -> None:
+    """BIT packs members of a STRUCT or FUNCTION_BLOCK; a FUNCTION's or METHOD's variables are
+    not members of anything (TwinCAT rejects BIT there)."""
+    for d in items:
+        if d.var.type is BIT:
+            raise PlcLoadError(d.var.source, f"{owner}: {d.var.name} : BIT", BIT_HINT)
 
 
 def _no_duplicates(items: list[DeclItem], owner: str) -> None:

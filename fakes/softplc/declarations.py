@@ -97,7 +97,7 @@ def meta_comments(node: Any) -> list[str]:
 # packed into bytes (InfoSys "BIT"); the layout tells it apart from BOOL by identity
 BIT = AliasType("BIT", ELEMENTARY["BOOL"], comment="one bit of a STRUCT or FUNCTION_BLOCK")
 BIT_SECTIONS = frozenset({VarSection.LOCAL, VarSection.INPUT, VarSection.OUTPUT})
-_BIT_HINT = (
+BIT_HINT = (
     "BIT is allowed only for single members of a STRUCT or variables of a FUNCTION_BLOCK "
     "(TwinCAT packs consecutive ones into bytes); use BOOL here"
 )
@@ -213,7 +213,7 @@ class TypeTable:
             if isinstance(elem, AnyType):
                 raise PlcLoadError(loc, "ARRAY OF ANY", "give a concrete element type")
             if elem is BIT:
-                raise PlcLoadError(loc, "ARRAY OF BIT", _BIT_HINT)
+                raise PlcLoadError(loc, "ARRAY OF BIT", BIT_HINT)
             return ArrayType(elem, dims)
         if isinstance(node, tf.InitializedStructure):
             return self.named(str(node.name), loc)
@@ -237,7 +237,7 @@ class TypeTable:
         if isinstance(target, AnyType):
             raise PlcLoadError(loc, "POINTER/REFERENCE TO ANY", "not supported")
         if target is BIT:
-            raise PlcLoadError(loc, "POINTER/REFERENCE TO BIT", _BIT_HINT)
+            raise PlcLoadError(loc, "POINTER/REFERENCE TO BIT", BIT_HINT)
         t: DataType = target
         for _ in range(ind.pointer_depth):
             t = PointerType(t)
@@ -409,7 +409,7 @@ def build_vars(
             raise PlcLoadError(loc, exc.construct, exc.hint) from exc
         t = types.spec(tnode, loc)
         if t is BIT and section not in BIT_SECTIONS:
-            raise PlcLoadError(loc, f"{names[0][0]} : BIT in {section.value}", _BIT_HINT)
+            raise PlcLoadError(loc, f"{names[0][0]} : BIT in {section.value}", BIT_HINT)
         texts = meta_comments(item) + comments.get(loc.line, [])
         attrs = pragma_attributes(texts)
         comment = comment_text(comments.get(loc.line, []) or meta_comments(item))

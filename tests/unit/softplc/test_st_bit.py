@@ -161,3 +161,27 @@ def test_a_global_bit_is_a_load_error(tmp_path: Path) -> None:
 def test_a_program_bit_is_a_load_error(tmp_path: Path) -> None:
     with pytest.raises(PlcLoadError, match=r"MAIN\.b \(MAIN\.TcPOU:\d+\): BIT outside a STRUCT"):
         run_main(tmp_path, "VAR\n    b : BIT;\nEND_VAR", "b := TRUE;")
+
+
+@pytest.mark.parametrize(
+    ("pou", "owner"),
+    [
+        (Pou("FUNCTION F_Bits : INT\nVAR_INPUT\n    b : BIT;\nEND_VAR", "F_Bits := 1;"),
+         r"FUNCTION F_Bits: b : BIT"),
+        (Pou("FUNCTION F_Bits : INT\nVAR\n    b : BIT;\nEND_VAR", "F_Bits := 1;"),
+         r"FUNCTION F_Bits: b : BIT"),
+        (Pou("FUNCTION F_Bits : BIT\n", "F_Bits := TRUE;"), r"FUNCTION F_Bits : BIT"),
+        (Pou("FUNCTION_BLOCK F_Bits", ";",
+             methods=[("METHOD M : INT\nVAR_OUTPUT\n    b : BIT;\nEND_VAR", "M := 1;")]),
+         r"METHOD F_Bits\.M: b : BIT"),
+        (Pou("FUNCTION_BLOCK F_Bits", ";",
+             methods=[("METHOD M : INT\nVAR\n    b : BIT;\nEND_VAR", "M := 1;")]),
+         r"METHOD F_Bits\.M: b : BIT"),
+    ],
+)  # fmt: skip
+def test_a_bit_in_a_function_or_method_is_a_load_error(
+    tmp_path: Path, pou: Pou, owner: str
+) -> None:
+    # not a member of a STRUCT or FUNCTION_BLOCK: TwinCAT rejects it; the error names file:line
+    with pytest.raises(PlcLoadError, match=rf"F_Bits\.TcPOU:\d+: {owner}.*use BOOL"):
+        run_main(tmp_path, "VAR\nEND_VAR", ";", pou)
