@@ -258,6 +258,19 @@ def test_a_settled_drive_travels_its_speed_times_the_time(model: str) -> None:
     assert drive.position_m - x1 == pytest.approx(v * 0.1, rel=1e-9)
 
 
+def test_second_order_settles_only_with_both_velocity_and_acceleration() -> None:
+    """The second-order loop takes its target as reached when the velocity AND the
+    acceleration are settled: a current limit of 5e-10 m/s^2, below the acceleration's
+    settling threshold, keeps the axis creeping at that limit, with no jump to the target."""
+    a_max = 5e-10
+    drive = enabled_drive(tau_s=0.01, model="second-order", accel_limit_m_per_s2=a_max)
+    drive.command.target_velocity = int(0.01 * INC_PER_M)
+    _run(drive, 1)  # the target reaches the loop one cycle later (transport delay)
+    _run(drive, 10)
+    assert drive.velocity_m_per_s == pytest.approx(10 * a_max * CYCLE_S, rel=1e-6)
+    assert abs(drive.acceleration_m_per_s2) == a_max
+
+
 def test_second_order_software_limit_faults() -> None:
     drive = enabled_drive(tau_s=0.01, model="second-order", position_min_m=-0.01)
     drive.command.target_velocity = int(-0.1 * INC_PER_M)
