@@ -59,6 +59,7 @@ INTEGRATION_TESTS = (
     "tests/integration/test_reproduce_paper.py",
 )
 EQUIVALENTS_DOC = REPO / "docs" / "mutation.md"
+EQUIVALENTS_HEADING = "### Equivalent ST mutants"
 MAX_CYCLES = 20_000  # as tests/contract/test_plc_units.py
 
 
@@ -85,11 +86,17 @@ def select_files(patterns: list[str] | None) -> list[Path]:
 
 
 def equivalents(doc: Path = EQUIVALENTS_DOC) -> dict[str, str]:
-    """Mutant ID -> reason, from lines "- `ID`: reason" of docs/mutation.md."""
+    """Mutant ID -> reason, from lines "- `ID`: reason" of docs/mutation.md's section
+    "Equivalent ST mutants" (a survivor named elsewhere in the text stays a survivor)."""
     if not doc.is_file():
         return {}
-    found = re.findall(r"^- `([\w.]+:[\w-]+:[0-9a-f]{8})`[^:]*:\s*(.+)$", doc.read_text(), re.M)
-    return dict(found)
+    text = doc.read_text()
+    start = text.find(EQUIVALENTS_HEADING)
+    if start < 0:
+        return {}
+    end = text.find("\n## ", start)
+    section = text[start : end if end >= 0 else len(text)]
+    return dict(re.findall(r"^- `([\w.]+:[\w-]+:[0-9a-f]{8})`:\s*(.+)$", section, re.M))
 
 
 # --- the ST unit tests, in a forked child ---------------------------------------------------------
