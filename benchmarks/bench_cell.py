@@ -25,6 +25,7 @@ import pstats
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -51,6 +52,63 @@ def _armed_recording(plant: str) -> CellDriver:
     drv.start_recording()
     drv.request("START_PASS")
     return drv
+
+
+def _split(drv: CellDriver, seconds: float) -> dict[str, float]:
+    """CPU microseconds per cycle of each part of the pass + sample readout: the PLC program,
+    the plant, the I/O map (both directions) and the readout (sample drain + driver), each
+    part timed by a wrapper whose own cost (measured around a no-op) is taken off."""
+    cell = drv.cell
+    spent = {"plc": 0.0, "plant": 0.0, "io_map": 0.0, "readout": 0.0}
+    clock = time.process_time
+
+    def timed(fn: Any, part: str) -> Any:
+        def wrapper(*args: Any) -> Any:
+            t0 = clock()
+            try:
+                return fn(*args)
+            finally:
+                spent[part] += clock() - t0
+
+        return wrapper
+
+    noop = timed(lambda: None, "readout")
+    t0 = clock()
+    for _ in range(20000):
+        noop()
+    overhead_s = (clock() - t0) / 20000
+    spent["readout"] = 0.0
+    calls = {"plc": 0, "plant": 0, "io_map": 0, "readout": 0}
+    originals = (cell.runtime.run, cell.plant.step, cell.io.plant_to_plc, cell.io.plc_to_plant)
+    originals_drain = drv.drain
+
+    def counted(fn: Any, part: str) -> Any:
+        inner = timed(fn, part)
+
+        def wrapper(*args: Any) -> Any:
+            calls[part] += 1
+            return inner(*args)
+
+        return wrapper
+
+    cell.runtime.run = counted(originals[0], "plc")
+    cell.plant.step = counted(originals[1], "plant")
+    cell.io.plant_to_plc = counted(originals[2], "io_map")
+    cell.io.plc_to_plant = counted(originals[3], "io_map")
+    drv.drain = counted(originals_drain, "readout")  # type: ignore[method-assign]
+    cycles = round(seconds / cell.cycle_s)
+    t_total = clock()
+    try:
+        drv.step(cycles)
+    finally:
+        total_s = clock() - t_total
+        del cell.runtime.run, cell.plant.step, drv.drain
+        cell.io.plant_to_plc, cell.io.plc_to_plant = originals[2], originals[3]
+    out = {k: (v - calls[k] * overhead_s) / cycles * 1e6 for k, v in spent.items()}
+    wrapped = sum(calls.values()) * overhead_s * 2  # the counting wrapper costs about as much
+    rest = (total_s - sum(spent.values()) - wrapped) / cycles * 1e6
+    out["readout"] += max(rest, 0.0)  # the driver's loop, heartbeat and hooks
+    return out
 
 
 def _profile(plant: str, seconds: float, top: int) -> None:
@@ -80,6 +138,54 @@ def _profile(plant: str, seconds: float, top: int) -> None:
         print(f"  {tottime / cycles * 1e6:7.2f} us  {ncalls / cycles:6.2f} calls  {name} ({where})")
 
 
+def _run_backend(plant: str, seconds: float, backend: str) -> dict[str, Any]:
+    """The three phases and the per-cycle split on one soft PLC backend."""
+    os.environ["SOFTPLC_BACKEND"] = backend  # the cell driver loads the PLC through it
+    CPU_RTF.clear()
+    t0 = time.perf_counter()
+    drv = CellDriver(new_cell(plant, 0.0, 19163.0))
+    load_s = time.perf_counter() - t0
+    running = drv.cell.runtime.backend
+    print(f"[{backend}] load + compile of plc/ and plant: {load_s:.2f} s"
+          + (f" (running the {running} backend)" if running != backend else ""))  # fmt: skip
+    results = {}
+    sim_s, wall_s = _timed(drv, seconds, "idle")
+    results["idle"] = sim_s / wall_s
+    print(f"[{backend}] idle (drives off): {sim_s:.1f} s simulated in {wall_s:.2f} s, "
+          f"RTF {sim_s / wall_s:.2f} (per CPU second {CPU_RTF['idle']:.1f})")  # fmt: skip
+
+    drv.commit_params({**load_preset(f"guarded-{plant}"), "fTraverseLength": 0.0})
+    drv.request("ARM")
+    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
+    drv.request("START_PASS")
+    sim_s, wall_s = _timed(drv, seconds, "pass")
+    results["pass"] = sim_s / wall_s
+    print(
+        f"[{backend}] GUARDED pass: {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF "
+        f"{sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass']:.1f}; ended in {drv.state()})"
+    )
+
+    drv2 = _armed_recording(plant)
+    sim_s, wall_s = _timed(drv2, seconds, "pass_with_samples")
+    results["pass_with_samples"] = sim_s / wall_s
+    print(
+        f"[{backend}] pass + sample readout: {sim_s:.1f} s simulated in {wall_s:.2f} s, "
+        f"RTF {sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass_with_samples']:.1f}; "
+        f"{len(drv2.recording().t_s)} samples; target >= 50)"
+    )
+    split = _split(_armed_recording(plant), seconds)
+    print(f"[{backend}] per cycle of the pass + sample readout (CPU): "
+          + ", ".join(f"{k} {v:.1f} us" for k, v in split.items())
+          + f"; sum {sum(split.values()):.1f} us (50x needs <= 20 us)")  # fmt: skip
+    return {
+        "backend": running,
+        "load_s": round(load_s, 3),
+        "real_time_factor": {k: round(v, 3) for k, v in results.items()},
+        "per_cpu_s": {k: round(v, 3) for k, v in CPU_RTF.items()},
+        "per_cycle_us": {k: round(v, 2) for k, v in split.items()},
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per phase")
@@ -87,7 +193,10 @@ def main() -> int:
     ap.add_argument("--cold", action="store_true", help="also time a cold load of plc/")
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="then profile the pass + sample readout: the N top functions")  # fmt: skip
+    ap.add_argument("--backend", choices=("python", "native"), action="append",
+                    help="soft PLC backend (repeatable; default: both, python first)")  # fmt: skip
     args = ap.parse_args()
+    args.backend = args.backend or ["python", "native"]
 
     cold: dict[str, float] = {}
     if args.cold:
@@ -100,44 +209,20 @@ def main() -> int:
               f"{cold['cpu_s']:.1f} s CPU on {os.cpu_count()} cores, load average up to "
               f"{cold['load_average']:.1f} (target: <= 10 s)")  # fmt: skip
 
-    t0 = time.perf_counter()
-    drv = CellDriver(new_cell(args.plant, 0.0, 19163.0))
-    load_s = time.perf_counter() - t0
-    print(f"load + compile of plc/ and plant: {load_s:.2f} s")
-
-    results = {}
-    sim_s, wall_s = _timed(drv, args.seconds, "idle")
-    results["idle"] = sim_s / wall_s
-    print(f"idle (drives off): {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
-          f" (per CPU second {CPU_RTF['idle']:.1f})")  # fmt: skip
-
-    drv.commit_params({**load_preset(f"guarded-{args.plant}"), "fTraverseLength": 0.0})
-    drv.request("ARM")
-    drv.wait_for(lambda: bool(drv.read("GVL_Ads.stStatus.bReady")), 3.0, "ready")
-    drv.request("START_PASS")
-    sim_s, wall_s = _timed(drv, args.seconds, "pass")
-    results["pass"] = sim_s / wall_s
-    print(
-        f"GUARDED pass: {sim_s:.1f} s simulated in {wall_s:.2f} s, RTF {sim_s / wall_s:.2f}"
-        f" (per CPU second {CPU_RTF['pass']:.1f}; ended in {drv.state()})"
-    )
-
-    drv2 = _armed_recording(args.plant)
-    sim_s, wall_s = _timed(drv2, args.seconds, "pass_with_samples")
-    results["pass_with_samples"] = sim_s / wall_s
-    print(
-        f"pass + sample readout: {sim_s:.1f} s simulated in {wall_s:.2f} s, "
-        f"RTF {sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass_with_samples']:.1f}; "
-        f"{len(drv2.recording().t_s)} samples; target >= 50)"
-    )
+    per_backend = {b: _run_backend(args.plant, args.seconds, b) for b in args.backend}
+    for b, r in per_backend.items():
+        if r["backend"] != b:
+            print(f"the {b} backend is not available here (see the log line above)")
+    if len(per_backend) == 2 and all(r["backend"] == b for b, r in per_backend.items()):
+        py, nat = per_backend["python"], per_backend["native"]
+        ratio = nat["per_cpu_s"]["pass_with_samples"] / py["per_cpu_s"]["pass_with_samples"]
+        print(f"native / python, pass + sample readout per CPU second: {ratio:.2f}x")
     print(
         json.dumps(
             {
                 "plant": args.plant,
-                "load_s": round(load_s, 3),
                 **({"cold_load_s": {k: round(v, 2) for k, v in cold.items()}} if cold else {}),
-                "real_time_factor": {k: round(v, 3) for k, v in results.items()},
-                "real_time_factor_per_cpu_s": {k: round(v, 3) for k, v in CPU_RTF.items()},
+                "backends": per_backend,
                 "load_average": round(os.getloadavg()[0], 2),
             }
         )

@@ -30,6 +30,9 @@ class Emitter:
     def __init__(self) -> None:
         self.lines: list[str] = []
         self.locs: list[SourceLocation | None] = []
+        # per generated STRUCT/FB class: its base class and its own variables, from which the
+        # native backend declares typed attributes (native.py)
+        self.classes: dict[str, tuple[str | None, list[DeclItem]]] = {}
 
     def emit(self, depth: int, text: str, loc: SourceLocation | None = None) -> None:
         self.lines.append("    " * depth + text)
@@ -357,6 +360,7 @@ class ModuleGen:
         g = self._init_ctx(file, None)
         em.emit(0, f"class S_{st.name}:")
         em.emit(1, f"__slots__ = {tuple(self._slots(items))!r}")
+        em.classes[f"S_{st.name}"] = (None, items)
         em.emit(1, "def __init__(self):")
         for d in items:
             g.cur_line = d.var.source.line if d.var.source else 0
@@ -419,6 +423,7 @@ class ModuleGen:
         base = info.base.pyname if info.base is not None else "_FbBase"
         em.emit(0, f"class {info.pyname}({base}):", info.loc)
         em.emit(1, f"__slots__ = {tuple(self._slots(info.items))!r}")
+        em.classes[info.pyname] = (info.base.pyname if info.base is not None else None, info.items)
         fb_init = info.methods.get("fb_init")
         n_extra = len(fb_init.inputs) - 2 if fb_init is not None else 0
         params = [f"_a{i}" for i in range(n_extra)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -36,6 +37,7 @@ class Runtime:
         self.current_task_index = 0
         self.task_start_ns = 0
         self.source = ""
+        self.backend = "python"  # or "native": which one runs (load_project's backend)
         self._locs: list[SourceLocation | None] = []
         self._filename = ""
         self._tasks: list[tuple[int, int, TaskConfig, list[Any]]] = []
@@ -136,6 +138,21 @@ class Runtime:
         return list(self.image.symbols()) if self.image is not None else []
 
 
+BACKENDS = ("python", "native")
+
+
+def select_backend(backend: str | None) -> str:
+    """``backend``, or $SOFTPLC_BACKEND when None (default "python"); PlcLoadError if unknown."""
+    name = (backend if backend is not None else os.environ.get("SOFTPLC_BACKEND", "")) or "python"
+    if name.lower() not in BACKENDS:
+        raise PlcLoadError(
+            None,
+            f"unknown soft PLC backend {name!r}",
+            f"use one of {', '.join(BACKENDS)} (argument backend= or $SOFTPLC_BACKEND)",
+        )
+    return name.lower()
+
+
 def _system_info_unit(tasks: list[TaskConfig]) -> SourceUnit:
     n = max(1, len(tasks))
     text = (
@@ -206,11 +223,15 @@ def load_project(
     libraries: list[Library] | None = None,
     *,
     tasks: Sequence[str] | None = None,
+    backend: str | None = None,
 ) -> Runtime:
     """Load, check and compile a TwinCAT PLC project (.plcproj). Raises PlcLoadError.
 
     Every task of the project runs, or with ``tasks`` only those named (as a TwinCAT
     configuration that disables the others: a test task calling PRG_Tests, say).
+    ``backend``: "python" (the generated module exec'd) or "native" (compiled by Cython, see
+    native.py; falls back to "python" with a log line when it cannot be built); None takes
+    $SOFTPLC_BACKEND, default "python". ``Runtime.backend`` says which one runs.
     """
     resolved: list[tuple[dict[str, Library], list[str]]] = []
 
@@ -290,7 +311,16 @@ def load_project(
             f"internal code generation error: {exc.msg}",
             "report this with the ST source",
         )
-    exec(code, ns)
+    rt.backend = "python"
+    if select_backend(backend) == "native":
+        from fakes.softplc.native import load_native
+
+        native = load_native(em.source, em.locs, em.classes, {**pc.extra_names, "_rt": rt})
+        if native is not None:
+            ns, rt._filename, rt._locs = native
+            rt.backend = "native"
+    if rt.backend == "python":
+        exec(code, ns)
     try:
         ns["_make"]()
     except Exception as exc:
