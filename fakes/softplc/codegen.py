@@ -360,7 +360,8 @@ class ModuleGen:
         g = self._init_ctx(file, None)
         em.emit(0, f"class S_{st.name}:")
         em.emit(1, f"__slots__ = {tuple(self._slots(items))!r}")
-        em.classes[f"S_{st.name}"] = (None, items)
+        # a STRUCT's class holds all its members; the base named only tells what extends what
+        em.classes[f"S_{st.name}"] = (f"S_{st.extends}" if st.extends else None, items)
         em.emit(1, "def __init__(self):")
         for d in items:
             g.cur_line = d.var.source.line if d.var.source else 0

@@ -26,6 +26,7 @@ import hashlib
 import importlib.util
 import logging
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -34,7 +35,14 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from fakes.softplc.model import ElementaryType, SourceLocation, StructType, VarSection
+from fakes.softplc.model import (
+    ArrayType,
+    ElementaryType,
+    ReferenceType,
+    SourceLocation,
+    StructType,
+    VarSection,
+)
 from fakes.softplc.typesys import is_fb, unalias
 
 _LOG = logging.getLogger("fakes.softplc")
@@ -92,20 +100,64 @@ cdef object _round_half_away(double x):
 '''
 
 
-def _ctype(d: Any, classes: dict[str, Any]) -> str:
+def _ctype(d: Any, classes: dict[str, Any], extended: set[str]) -> str:
     """The Cython type of one member: C types only where they hold every value exactly."""
-    if d.var.section is VarSection.IN_OUT:
-        return "object"  # a binding, unset (None) before the first call
     t = unalias(d.var.type)
-    if isinstance(t, ElementaryType):
+    if isinstance(t, ReferenceType) or d.var.section is VarSection.IN_OUT:
+        # a binding (unset: None) to a STRUCT or FB instance is that object itself
+        t = unalias(t.target) if isinstance(t, ReferenceType) else t
+        if not (isinstance(t, StructType) or is_fb(t)):
+            return "object"
+    elif isinstance(t, ElementaryType):
         if t.name == "BOOL":
             return "bint"
         return "double" if t.kind.value == "float" else "object"
     if isinstance(t, StructType) and not t.is_union and f"S_{t.name}" in classes:
-        return f"S_{t.name}"
+        # a STRUCT another one EXTENDS may be bound to the other's (unrelated) class
+        return f"S_{t.name}" if f"s_{t.name}".lower() not in extended else "object"
     if is_fb(t) and f"C_{t.name}" in classes:
         return f"C_{t.name}"
     return "object"
+
+
+def _is_float_array(d: Any) -> bool:
+    t = unalias(d.var.type)
+    if not isinstance(t, ArrayType) or d.var.section is VarSection.IN_OUT:
+        return False
+    e = unalias(t.element)
+    return isinstance(e, ElementaryType) and e.kind.value == "float"
+
+
+def _wrap_float_reads(text: str, arrays: set[str]) -> str:
+    """``(<double>a[i])`` for each read of an element of a REAL/LREAL array alias ``a``: the
+    arithmetic around it then runs on C doubles (the elements are Python floats, stored by the
+    generated code only after coercion, so the conversion is exact)."""
+    out: list[str] = []
+    pos = 0
+    stripped = len(text) - len(text.lstrip())
+    for m in _ALIAS_INDEX.finditer(text):
+        if m.start() < pos or m.group(1) not in arrays:
+            continue
+        depth, j = 0, m.end() - 1
+        while j < len(text):
+            depth += {"[": 1, "]": -1}.get(text[j], 0)
+            if depth == 0:
+                break
+            j += 1
+        if j >= len(text):
+            return text  # unbalanced (inside a string?): leave the line alone
+        if m.start() == stripped and text[j + 1 : j + 4] == " = ":
+            continue  # the assignment target
+        inner = _wrap_float_reads(text[m.end() : j], arrays)
+        out.append(text[pos : m.start()])
+        out.append(f"(<double>{m.group(1)}[{inner}])")
+        pos = j + 1
+    out.append(text[pos:])
+    return "".join(out)
+
+
+_ALIAS_INDEX = re.compile(r"(?<![\w.])(_a_\w+)\[")
+_ALIAS_LINE = re.compile(r"^ +(_a_\w+) = self\.(\w+)$")
 
 
 def cython_source(
@@ -118,21 +170,34 @@ def cython_source(
 
     out: list[str] = [_DIRECTIVES, *_PRELUDE.splitlines()]
     out_locs: list[SourceLocation | None] = [None] * len(out)
-    in_cdef = False
+    extended = {base.lower() for base, _items in classes.values() if base and base.startswith("S_")}
+    float_arrays: dict[str, set[str]] = {}  # class -> its (and its bases') REAL/LREAL arrays
+    for name in classes:
+        arrays: set[str] = set()
+        cls: str | None = name
+        while cls in classes:
+            arrays |= {py_attr(d.var.name, d.var.source) for d in classes[cls][1]
+                       if _is_float_array(d)}  # fmt: skip
+            cls = classes[cls][0] if cls.startswith("C_") else None
+        float_arrays[name] = arrays
     lines = source.splitlines()
-    i = 0
+    in_cdef = False
     in_init = False  # inside an extension type's __init__ (which Cython lets return no value)
+    current = ""  # the extension type being translated
+    aliases: set[str] = set()  # aliases of its REAL/LREAL arrays in the current method
+    i = 0
     while i < len(lines):
         text = lines[i]
         if text.startswith("    def "):
-            in_init = text.startswith("    def __init__(") and bool(out) and in_cdef
+            in_init = text.startswith("    def __init__(") and in_cdef
+            aliases = set()
         elif not text.startswith(" "):
             in_cdef = False
         if in_init and text == "        return None":
             text = "        return"
         name = text[6:].split("(")[0].rstrip(":") if text.startswith("class ") else ""
         if name in classes:
-            in_cdef = True
+            in_cdef, current = True, name
             out.append("cdef " + text)
             out_locs.append(locs[i])
             slots_line = lines[i + 1]
@@ -142,11 +207,17 @@ def cython_source(
             by_attr = {py_attr(d.var.name, d.var.source): d for d in classes[name][1]}
             for attr in slots:
                 d = by_attr.get(attr)
-                ctype = _ctype(d, classes) if d is not None else "object"
+                ctype = _ctype(d, classes, extended) if d is not None else "object"
                 out.append(f"    cdef public {ctype} {attr}")
                 out_locs.append(locs[i])
             i += 2
             continue
+        if in_cdef:
+            m = _ALIAS_LINE.match(text)
+            if m is not None and m.group(2) in float_arrays[current]:
+                aliases.add(m.group(1))
+            elif aliases and "_a_" in text:
+                text = _wrap_float_reads(text, aliases)
         out.append(text)
         out_locs.append(locs[i])
         i += 1
@@ -183,6 +254,11 @@ def _build(pyx: str, modname: str, target: Path) -> float:
     with tempfile.TemporaryDirectory(prefix="softplc-build-") as tmp:
         cwd = os.getcwd()
         os.chdir(tmp)  # the .pyx name Cython records in tracebacks is the relative one
+        # Cython's and gcc's diagnostics go to a file: shown only when the build fails
+        sys.stderr.flush()
+        saved_fd = os.dup(2)
+        log = open(Path(tmp) / "build.log", "w+b")  # noqa: SIM115 - closed below
+        os.dup2(log.fileno(), 2)
         try:
             Path(f"{modname}.pyx").write_text(pyx)
             ext = Extension(modname, [f"{modname}.pyx"], extra_compile_args=list(CFLAGS))
@@ -196,7 +272,18 @@ def _build(pyx: str, modname: str, target: Path) -> float:
             partial = target.with_suffix(f".{os.getpid()}.part")
             shutil.copyfile(built, partial)
             os.replace(partial, target)  # atomic: a concurrent loader sees all or nothing
+        except BaseException as exc:
+            sys.stderr.flush()
+            log.seek(0)
+            errors = [ln for ln in log.read().decode(errors="replace").splitlines()
+                      if "rror" in ln]  # fmt: skip
+            raise RuntimeError(f"{type(exc).__name__}: {exc}; "
+                               + (errors[0] if errors else "no error line")) from exc  # fmt: skip
         finally:
+            sys.stderr.flush()
+            os.dup2(saved_fd, 2)
+            os.close(saved_fd)
+            log.close()
             os.chdir(cwd)
     return time.perf_counter() - t0
 
