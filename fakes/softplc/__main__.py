@@ -62,6 +62,12 @@ def _parser() -> _Parser:
         metavar="N",
         help="with --tcunit: the cycle budget for every test to finish (default 20000)",
     )
+    ap.add_argument(
+        "--backend",
+        choices=("python", "native"),
+        help="the generated Python module, or it compiled by Cython (cached; the first load "
+        "compiles for minutes); default: $SOFTPLC_BACKEND, else python",
+    )
     ap.add_argument("--debug", action="store_true", help="show tracebacks of errors")
     return ap
 
@@ -81,7 +87,7 @@ def _run(args: argparse.Namespace) -> int:
     from fakes.softplc.runtime import load_project
 
     try:
-        rt = load_project(args.project)
+        rt = load_project(args.project, backend=args.backend)
     except PlcLoadError as exc:
         raise _UsageError(f"load error: {exc}") from exc
     if args.tcunit:
