@@ -1,6 +1,7 @@
 """Real-time factor of the simulated cell: the full PLC program + plant + I/O map, one core.
 
     python benchmarks/bench_cell.py [--seconds 3] [--plant fast-cell] [--cold] [--profile N]
+                                    [--backend python|native]... [--repeat 3]
 
 Loads the cell's PLC program into the soft PLC, composes it with a reference plant, and times
 (a) idle cycles (drives disabled), (b) a GUARDED pass: approach, contact, hold, (c) the same
@@ -9,6 +10,10 @@ memory image, decoded with the declared layout, as over ADS). The real-time
 factor is simulated time / wall time (1.0 = exactly as fast as the CX5130's 1 ms task), and
 also simulated time / this process's CPU time: what one core does whatever else the machine runs
 (target for the pass with sample readout: >= 50x). Prints one line per phase and a JSON summary.
+Runs the soft PLC's two backends (``--backend``, default both): the generated Python module and
+the same compiled by Cython (fakes/softplc/native.py; the first run on a machine compiles it, a
+few minutes, and prints the time), their ratio, and for each the CPU time per cycle of the
+PLC program, the plant, the I/O map and the sample readout (with the driver's loop).
 ``--cold`` first times a cold load of plc/ in a fresh process with an empty parse cache (a temp
 dir), as on a new machine or CI job: wall and CPU seconds (target: <= 10 s on 2 cores).
 ``--profile N`` then runs phase (c) again under cProfile and prints its N most expensive functions
@@ -91,8 +96,8 @@ def _split(drv: CellDriver, seconds: float) -> dict[str, float]:
 
         return wrapper
 
-    cell.runtime.run = counted(originals[0], "plc")
-    cell.plant.step = counted(originals[1], "plant")
+    cell.runtime.run = counted(originals[0], "plc")  # type: ignore[method-assign]
+    cell.plant.step = counted(originals[1], "plant")  # type: ignore[method-assign]
     cell.io.plant_to_plc = counted(originals[2], "io_map")
     cell.io.plc_to_plant = counted(originals[3], "io_map")
     drv.drain = counted(originals_drain, "readout")  # type: ignore[method-assign]
@@ -138,14 +143,14 @@ def _profile(plant: str, seconds: float, top: int) -> None:
         print(f"  {tottime / cycles * 1e6:7.2f} us  {ncalls / cycles:6.2f} calls  {name} ({where})")
 
 
-def _run_backend(plant: str, seconds: float, backend: str) -> dict[str, Any]:
+def _run_backend(plant: str, seconds: float, backend: str, repeat: int) -> dict[str, Any]:
     """The three phases and the per-cycle split on one soft PLC backend."""
     os.environ["SOFTPLC_BACKEND"] = backend  # the cell driver loads the PLC through it
     CPU_RTF.clear()
     t0 = time.perf_counter()
     drv = CellDriver(new_cell(plant, 0.0, 19163.0))
     load_s = time.perf_counter() - t0
-    running = drv.cell.runtime.backend
+    running = getattr(drv.cell.runtime, "backend", "python")
     print(f"[{backend}] load + compile of plc/ and plant: {load_s:.2f} s"
           + (f" (running the {running} backend)" if running != backend else ""))  # fmt: skip
     results = {}
@@ -165,13 +170,20 @@ def _run_backend(plant: str, seconds: float, backend: str) -> dict[str, Any]:
         f"{sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass']:.1f}; ended in {drv.state()})"
     )
 
-    drv2 = _armed_recording(plant)
-    sim_s, wall_s = _timed(drv2, seconds, "pass_with_samples")
-    results["pass_with_samples"] = sim_s / wall_s
+    # the target phase, best of ``repeat`` fresh runs: other processes on the machine only
+    # ever slow a run down (cache and memory contention show in the CPU time too)
+    runs = []
+    for _ in range(repeat):
+        drv2 = _armed_recording(plant)
+        sim_s, wall_s = _timed(drv2, seconds, "pass_with_samples")
+        runs.append((CPU_RTF["pass_with_samples"], sim_s / wall_s, len(drv2.recording().t_s)))
+    best = max(runs)
+    CPU_RTF["pass_with_samples"] = best[0]
+    results["pass_with_samples"] = best[1]
     print(
-        f"[{backend}] pass + sample readout: {sim_s:.1f} s simulated in {wall_s:.2f} s, "
-        f"RTF {sim_s / wall_s:.2f} (per CPU second {CPU_RTF['pass_with_samples']:.1f}; "
-        f"{len(drv2.recording().t_s)} samples; target >= 50)"
+        f"[{backend}] pass + sample readout: {sim_s:.1f} s simulated, RTF {best[1]:.2f} "
+        f"(per CPU second {best[0]:.1f}, best of {repeat}: "
+        f"{', '.join(f'{r[0]:.1f}' for r in runs)}; {best[2]} samples; target >= 50)"
     )
     split = _split(_armed_recording(plant), seconds)
     print(f"[{backend}] per cycle of the pass + sample readout (CPU): "
@@ -195,6 +207,8 @@ def main() -> int:
                     help="then profile the pass + sample readout: the N top functions")  # fmt: skip
     ap.add_argument("--backend", choices=("python", "native"), action="append",
                     help="soft PLC backend (repeatable; default: both, python first)")  # fmt: skip
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the pass + sample readout "
+                    "phase, the best counts (default 3)")  # fmt: skip
     args = ap.parse_args()
     args.backend = args.backend or ["python", "native"]
 
@@ -209,7 +223,7 @@ def main() -> int:
               f"{cold['cpu_s']:.1f} s CPU on {os.cpu_count()} cores, load average up to "
               f"{cold['load_average']:.1f} (target: <= 10 s)")  # fmt: skip
 
-    per_backend = {b: _run_backend(args.plant, args.seconds, b) for b in args.backend}
+    per_backend = {b: _run_backend(args.plant, args.seconds, b, args.repeat) for b in args.backend}
     for b, r in per_backend.items():
         if r["backend"] != b:
             print(f"the {b} backend is not available here (see the log line above)")

@@ -46,7 +46,7 @@ from fakes.softplc.model import (
 from fakes.softplc.typesys import is_fb, unalias
 
 _LOG = logging.getLogger("fakes.softplc")
-_FORMAT = "1"  # bump when the translation below changes: old modules are never loaded again
+_FORMAT = "2"  # bump when the translation below changes: old modules are never loaded again
 CFLAGS = ("-O1",)  # -O2 compiles about twice as long for a few per cent
 
 _DIRECTIVES = (
@@ -68,7 +68,7 @@ globals().update({_k: _v for _k, _v in _rtlib_mod.namespace().items() if _k not 
 cdef class _FbBase:
     """Base of every generated function block / program class."""
     __slots__ = ()
-    def _body(self):
+    cpdef _body(self):
         return None
 
 cdef double _nan = _C_NAN
@@ -156,6 +156,25 @@ def _wrap_float_reads(text: str, arrays: set[str]) -> str:
     return "".join(out)
 
 
+def _cpdef_methods(lines: list[str], classes: dict[str, Any]) -> set[str]:
+    """Bodies and methods of the extension types that can be cpdef: every definition of the
+    name (an override included) has the same parameters, as Cython requires of overrides."""
+    params: dict[str, set[int]] = {"_body": {1}}
+    current = ""
+    for text in lines:
+        if text.startswith("class "):
+            current = text[6:].split("(")[0].rstrip(":")
+        elif text.startswith("    def ") and current in classes:
+            name, _, rest = text[8:].partition("(")
+            if name == "_body" or name.startswith("_m_"):
+                args = rest.rsplit(")", 1)[0]
+                if "=" in args or "*" in args:
+                    params.setdefault(name, set()).add(-1)  # defaults or varargs: leave as def
+                else:
+                    params.setdefault(name, set()).add(args.count(",") + 1)
+    return {name for name, counts in params.items() if len(counts) == 1 and -1 not in counts}
+
+
 _ALIAS_INDEX = re.compile(r"(?<![\w.])(_a_\w+)\[")
 _ALIAS_LINE = re.compile(r"^ +(_a_\w+) = self\.(\w+)$")
 
@@ -181,6 +200,7 @@ def cython_source(
             cls = classes[cls][0] if cls.startswith("C_") else None
         float_arrays[name] = arrays
     lines = source.splitlines()
+    cpdef_names = _cpdef_methods(lines, classes)
     in_cdef = False
     in_init = False  # inside an extension type's __init__ (which Cython lets return no value)
     current = ""  # the extension type being translated
@@ -191,6 +211,8 @@ def cython_source(
         if text.startswith("    def "):
             in_init = text.startswith("    def __init__(") and in_cdef
             aliases = set()
+            if in_cdef and text[8:].split("(")[0] in cpdef_names:
+                text = "    cpdef " + text[8:]  # called from typed code: a C call
         elif not text.startswith(" "):
             in_cdef = False
         if in_init and text == "        return None":
@@ -233,10 +255,10 @@ def _cache_dir() -> Path:
 
 
 def module_key(pyx: str) -> str:
-    import Cython
+    from importlib.metadata import version
 
     h = hashlib.sha256()
-    for part in (_FORMAT, Cython.__version__, sys.version, " ".join(CFLAGS)):
+    for part in (_FORMAT, version("cython"), sys.version, " ".join(CFLAGS)):
         h.update(part.encode() + b"\0")
     h.update(pyx.encode())
     return h.hexdigest()[:24]
@@ -262,7 +284,7 @@ def _build(pyx: str, modname: str, target: Path) -> float:
         try:
             Path(f"{modname}.pyx").write_text(pyx)
             ext = Extension(modname, [f"{modname}.pyx"], extra_compile_args=list(CFLAGS))
-            mods = cythonize([ext], quiet=True, force=True)
+            mods = cythonize([ext], quiet=True, force=True)  # type: ignore[no-untyped-call]
             dist = Distribution({"ext_modules": mods})
             cmd: Any = dist.get_command_obj("build_ext")
             cmd.inplace = True
