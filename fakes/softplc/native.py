@@ -5,17 +5,20 @@ temporary build directory, gcc (through setuptools), and the interpreter's modul
 
 The Python source that codegen.py emits is turned into Cython source line for line: STRUCT and
 FB classes become extension types whose LREAL/REAL members are C doubles, BOOL members C ints and
-STRUCT/FB members typed references, so arithmetic on them runs unboxed. Everything else (integers,
-whose wrap-around the generated code spells out; arrays, strings, references) stays a Python
-object with exactly the Python backend's semantics. Helpers of rtlib.py that hot code calls are
-replaced by C functions with the same results (rounding to REAL, division, SQRT, REAL_TO_INT).
-Cython keeps Python's semantics for the rest: division by zero raises, list indexing is bounds
-checked, an attribute of an unset reference raises AttributeError (nonecheck), and faults carry
-the .pyx line, which the runtime maps back to the ST file:line as for the Python backend.
+STRUCT/FB members (and references to them) typed, so arithmetic on them runs unboxed and FB
+bodies and methods call each other as C functions (cpdef); reads of REAL/LREAL array elements
+are converted to C doubles where they are read. Everything else (integers, whose wrap-around the
+generated code spells out; arrays, strings, pointers) stays a Python object with exactly the
+Python backend's semantics. Helpers of rtlib.py that hot code calls are replaced by C functions
+with the same results (rounding to REAL, division, SQRT, REAL_TO_INT). Cython keeps Python's
+semantics for the rest: division by zero raises, list indexing is bounds checked, an attribute of
+an unset reference raises AttributeError (nonecheck), and faults carry the .pyx line, which the
+runtime maps back to the ST file:line as for the Python backend.
 
 A compiled module is cached by the hash of its Cython source, so only the first load on a machine
-pays the compile (about a minute or two for plc/). When Cython or a C compiler is missing, or the
-build fails, ``load_native`` logs one line and returns None: the caller runs the Python backend.
+pays the compile (plc/: about 140 s of CPU, 2-4 min on the shared 2-core machine; a small test
+project 10-20 s). When Cython or a C compiler is missing, or the build fails, ``load_native``
+logs one line and returns None: the caller runs the Python backend.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ from fakes.softplc.typesys import is_fb, unalias
 
 _LOG = logging.getLogger("fakes.softplc")
 _FORMAT = "2"  # bump when the translation below changes: old modules are never loaded again
-CFLAGS = ("-O1",)  # -O2 compiles about twice as long for a few per cent
+CFLAGS = ("-O1",)  # gcc options of the build (part of the cache key)
 
 _DIRECTIVES = (
     "# cython: language_level=3, binding=False, nonecheck=True, boundscheck=True, "
