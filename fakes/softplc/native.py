@@ -49,8 +49,8 @@ from fakes.softplc.model import (
 from fakes.softplc.typesys import is_fb, unalias
 
 _LOG = logging.getLogger("fakes.softplc")
-_FORMAT = "2"  # bump when the translation below changes: old modules are never loaded again
-CFLAGS = ("-O1",)  # gcc options of the build (part of the cache key)
+_FORMAT = "3"  # bump when the translation below changes: old modules are never loaded again
+CFLAGS = ("-O1", "-g0")  # gcc options of the build (part of the cache key); no debug info
 
 _DIRECTIVES = (
     "# cython: language_level=3, binding=False, nonecheck=True, boundscheck=True, "
@@ -66,7 +66,7 @@ from libc.math cimport isnan as _c_isnan, isinf as _c_isinf, NAN as _C_NAN, INFI
 from fakes.softplc import rtlib as _rtlib_mod
 from fakes.softplc.errors import PlcRuntimeError as _PlcRuntimeError
 globals().update({_k: _v for _k, _v in _rtlib_mod.namespace().items() if _k not in (
-    "_FbBase", "_fdiv", "_f32", "_msqrt", "_nan", "_round_half_away")})
+    "_FbBase", "_fdiv", "_f32", "_msqrt", "_nan", "_round_half_away", "_idiv", "_imod", "_ix")})
 
 cdef class _FbBase:
     """Base of every generated function block / program class."""
@@ -90,6 +90,46 @@ cdef inline double _msqrt(double x) except? -1.0:
     if x < 0.0:
         raise ValueError("math domain error")
     return _c_sqrt(x)
+
+# the integer helpers on Python ints, as in rtlib.py (the same operations, without a frame)
+cdef object _idiv(object a, object b):
+    if b == 0:
+        raise _PlcRuntimeError("integer division by zero")
+    q = abs(a) // abs(b)
+    return q if (a >= 0) == (b >= 0) else -q
+
+cdef object _imod(object a, object b):
+    if b == 0:
+        raise _PlcRuntimeError("MOD by zero")
+    r = abs(a) % abs(b)
+    return r if a >= 0 else -r
+
+cdef object _ix(object i, object lo, object hi):
+    if lo <= i <= hi:
+        return i - lo
+    raise _PlcRuntimeError(f"array index {i} outside {lo}..{hi}")
+
+def _run_cycles(rt, long cycles):
+    """Runtime.run's loop (see there), compiled: the same statements in the same order."""
+    tasks = rt._tasks
+    tick = rt._tick_ns
+    info = rt._task_info
+    for _ in range(cycles):
+        now = rt.time_ns
+        rt.task_start_ns = now
+        for index, period, _cfg, bodies in tasks:
+            if now % period:
+                continue
+            rt.current_task_index = index
+            ti = info[index - 1]
+            ti.CycleCount = (ti.CycleCount + 1) & 0xFFFFFFFF
+            ti.FirstCycle = ti.CycleCount == 1
+            ti.DcTaskTime = now // 100
+            for body in bodies:
+                body()
+            ti.FirstCycle = False
+        rt.time_ns = now + tick
+        rt.cycle_count += 1
 
 cdef object _round_half_away(double x):
     cdef double a, r

@@ -38,6 +38,7 @@ class Runtime:
         self.task_start_ns = 0
         self.source = ""
         self.backend = "python"  # or "native": which one runs (load_project's backend)
+        self._native_run: Any = None
         self._locs: list[SourceLocation | None] = []
         self._filename = ""
         self._tasks: list[tuple[int, int, TaskConfig, list[Any]]] = []
@@ -61,6 +62,9 @@ class Runtime:
         tick = self._tick_ns
         info = self._task_info
         try:
+            if self._native_run is not None:  # the same loop, compiled (native.py)
+                self._native_run(self, cycles)
+                return
             for _ in range(cycles):
                 now = self.time_ns
                 self.task_start_ns = now
@@ -319,6 +323,7 @@ def load_project(
         if native is not None:
             ns, rt._filename, rt._locs = native
             rt.backend = "native"
+            rt._native_run = ns["_run_cycles"]
     if rt.backend == "python":
         exec(code, ns)
     try:

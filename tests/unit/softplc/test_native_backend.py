@@ -136,6 +136,9 @@ def test_both_backends_compute_the_same_values(runtimes: dict[str, Runtime]) -> 
         rt.run(3)
     py, nat = runtimes["python"], runtimes["native"]
     assert _values(nat) == _values(py)
+    task = "TwinCAT_SystemInfoVarList._TaskInfo[1]"
+    assert nat.read(task) == py.read(task) and nat.read(f"{task}.CycleCount") == 3
+    assert (nat.cycle_count, nat.time_ns) == (py.cycle_count, py.time_ns) == (3, 3_000_000)
     # and those are the IEC / TwinCAT results, not merely equal
     assert py.read("MAIN.rB") == f32(f32(0.1) + 0.2)
     assert py.read("MAIN.rBig") == math.inf
@@ -158,11 +161,14 @@ def test_faults_carry_the_same_st_line(
     errors: dict[str, PlcRuntimeError] = {}
     for backend, rt in runtimes.items():
         rt.reset()
+        rt.run(2)
         rt.write("MAIN.nFault", fault)
         with pytest.raises(PlcRuntimeError) as info:
-            rt.run(1)
+            rt.run(5)
         errors[backend] = info.value
     py, nat = errors["python"], errors["native"]
+    # the faulting cycle did not complete, on either backend
+    assert [rt.cycle_count for rt in runtimes.values()] == [2, 2]
     assert py.location is not None and nat.location == py.location
     assert str(nat) == str(py)
     assert py.location.file == "MAIN.TcPOU"
