@@ -185,10 +185,11 @@ def _run_backend(plant: str, seconds: float, backend: str, repeat: int) -> dict[
         f"(per CPU second {best[0]:.1f}, best of {repeat}: "
         f"{', '.join(f'{r[0]:.1f}' for r in runs)}; {best[2]} samples; target >= 50)"
     )
-    split = _split(_armed_recording(plant), seconds)
+    split = min((_split(_armed_recording(plant), seconds) for _ in range(repeat)),
+                key=lambda parts: sum(parts.values()))  # fmt: skip
     print(f"[{backend}] per cycle of the pass + sample readout (CPU): "
           + ", ".join(f"{k} {v:.1f} us" for k, v in split.items())
-          + f"; sum {sum(split.values()):.1f} us (50x needs <= 20 us)")  # fmt: skip
+          + f"; sum {sum(split.values()):.1f} us (best of {repeat}; 50x: <= 20 us)")  # fmt: skip
     return {
         "backend": running,
         "load_s": round(load_s, 3),
