@@ -353,6 +353,17 @@ def _build(pyx: str, modname: str, target: Path) -> float:
     return time.perf_counter() - t0
 
 
+KEEP_MODULES = 8  # compiled modules kept in the cache (about 20 MB each for plc/)
+
+
+def _evict(cache: Path, keep: int) -> None:
+    """Remove all but the ``keep`` most recently built modules (and their lock files)."""
+    built = sorted(cache.glob("softplc_*.so"), key=lambda p: p.stat().st_mtime, reverse=True)
+    for old in built[keep:]:
+        old.unlink(missing_ok=True)  # a process that loaded it keeps its mapping
+        old.with_suffix(".lock").unlink(missing_ok=True)
+
+
 _loaded: set[str] = set()  # paths of modules this process has loaded (each loads only once)
 
 
@@ -406,6 +417,7 @@ def load_native(
                 fcntl.flock(lock, fcntl.LOCK_EX)  # one process compiles, the others wait
                 if not target.exists():
                     seconds = _build(pyx, modname, target)
+                    _evict(cache, keep=KEEP_MODULES)
                     _LOG.warning("softplc: compiled the native module %s in %.1f s (cached in %s)",
                                  modname, seconds, cache)  # fmt: skip
         mod = _load(target, modname, names)

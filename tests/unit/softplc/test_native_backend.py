@@ -262,3 +262,17 @@ def test_the_backend_comes_from_the_argument_or_the_environment(
     assert select_backend("python") == "python"
     with pytest.raises(PlcLoadError, match="unknown soft PLC backend 'fast'"):
         select_backend("fast")
+
+
+def test_the_cache_keeps_the_newest_modules(tmp_path: Path) -> None:
+    import os
+
+    for i in range(5):
+        (tmp_path / f"softplc_{i}.so").write_bytes(b"")
+        (tmp_path / f"softplc_{i}.lock").write_bytes(b"")
+        os.utime(tmp_path / f"softplc_{i}.so", (1000 + i, 1000 + i))
+    (tmp_path / "other.so").write_bytes(b"")
+    native_mod._evict(tmp_path, keep=2)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "other.so", "softplc_3.lock", "softplc_3.so", "softplc_4.lock", "softplc_4.so",
+    ]  # fmt: skip
