@@ -9,7 +9,8 @@ the memory image from ``image``). ``library`` adds PLC libraries (ST declaration
 implementations); ``lib/*.st`` holds the subsets of Tc2_Standard, Tc2_System, Tc2_Utilities,
 Tc2_MC2, Tc2_EtherCAT, Tc3_Module and TcUnit (``stdlibs``, ``tcunit``, ``tcunit_arrays``);
 ``tcunit_run`` is the ``--tcunit`` runner of ``python -m fakes.softplc``; ``native`` compiles the
-generated module with Cython (``load_project(..., backend="native")`` or $SOFTPLC_BACKEND).
+generated module with Cython (``load_project(..., backend="native")`` or $SOFTPLC_BACKEND),
+after ``cython_src`` has translated it.
 """
 
 from fakes.softplc.errors import PlcLoadError, PlcRuntimeError
