@@ -221,13 +221,19 @@ def walk(buf: bytes | memoryview, pos: int = 0) -> Iterator[tuple[int, int, int]
 
 
 def read_str(buf: bytes | memoryview, pos: int) -> tuple[str, int]:
+    """The string at ``pos`` and the position after it; ``buf`` ends where its record ends."""
     (n,) = struct.unpack_from("<I", buf, pos)
-    return bytes(buf[pos + 4 : pos + 4 + n]).decode(), pos + 4 + n
+    end = pos + 4 + n
+    if end > len(buf):  # a damaged length: the string would take bytes of the next records
+        raise ValueError(f"a string of {n} bytes runs past the end of its record")
+    return bytes(buf[pos + 4 : end]).decode(), end
 
 
 def read_map(buf: bytes | memoryview, pos: int) -> tuple[dict[str, str], int]:
     (n,) = struct.unpack_from("<I", buf, pos)
     end, pos = pos + 4 + n, pos + 4
+    if end > len(buf):
+        raise ValueError(f"a map of {n} bytes runs past the end of its record")
     out: dict[str, str] = {}
     while pos < end:
         key, pos = read_str(buf, pos)

@@ -93,19 +93,41 @@ def _load(path: Path) -> bytes:
         raise LogError(f"cannot read {path}: {exc.strerror}") from None
 
 
-def _define(raw: _Raw, view: memoryview, opcode: int, start: int) -> None:
-    """Note a Schema or Channel record (at the top level or inside a chunk)."""
+def _define(raw: _Raw, view: memoryview, opcode: int, start: int, end: int) -> None:
+    """Note a Schema or Channel record (at the top level or inside a chunk) ending at ``end``.
+
+    A length that runs past the record is a ValueError, not bytes of the records after it.
+    """
+    view = view[:end]
     if opcode == io.OP_SCHEMA:
         (sid,) = struct.unpack_from("<H", view, start)
         name, pos = io.read_str(view, start + 2)
         enc, pos = io.read_str(view, pos)
         (n,) = struct.unpack_from("<I", view, pos)
+        if pos + 4 + n > end:
+            raise ValueError(f"a schema's data of {n} bytes runs past the end of its record")
         raw.schemas[sid] = (name, enc, bytes(view[pos + 4 : pos + 4 + n]))
     else:
         cid, sid = struct.unpack_from("<HH", view, start)
         topic, pos = io.read_str(view, start + 4)
         enc, pos = io.read_str(view, pos)
         raw.channels[cid] = (sid, topic, enc)
+
+
+def _define_top_level(raw: _Raw, path: Path, opcode: int, start: int, end: int) -> None:
+    """A Schema, Channel or Metadata record outside the chunks; a malformed one is a LogError."""
+    try:
+        if opcode == io.OP_METADATA:
+            record = raw.buf[:end]
+            name, pos = io.read_str(record, start)
+            raw.metadata[name], _ = io.read_map(record, pos)
+        else:
+            _define(raw, raw.buf, opcode, start, end)
+    except (ValueError, struct.error) as exc:  # UnicodeDecodeError is a ValueError
+        raise LogError(
+            f"{path} has a malformed record at byte {start - 9} ({exc}): the file is damaged "
+            "outside its chunks, so neither reading nor `cellctl log recover` can use it"
+        ) from None
 
 
 def _walk_file(path: Path) -> _Raw:
@@ -116,11 +138,8 @@ def _walk_file(path: Path) -> _Raw:
     raw = _Raw(buf=view)
     try:
         for opcode, start, end in io.walk(view, len(io.MAGIC)):
-            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
-                _define(raw, view, opcode, start)
-            elif opcode == io.OP_METADATA:
-                name, pos = io.read_str(view, start)
-                raw.metadata[name], _ = io.read_map(view, pos)
+            if opcode in (io.OP_SCHEMA, io.OP_CHANNEL, io.OP_METADATA):
+                _define_top_level(raw, path, opcode, start, end)
             elif opcode == io.OP_CHUNK:
                 raw.chunk_spans.append((start, end))
             elif opcode == io.OP_MESSAGE:
@@ -164,7 +183,7 @@ def _records(data: bytes, raw: _Raw) -> Iterator[tuple[int, Any]]:
             raise ValueError("a record runs past the end of its chunk")
         if opcode != io.OP_MESSAGE:
             if opcode in (io.OP_SCHEMA, io.OP_CHANNEL):
-                _define(raw, view, opcode, pos + 9)
+                _define(raw, view, opcode, pos + 9, end)
                 sample_channel = _sample_channel(raw)
             pos = end
             continue

@@ -390,3 +390,157 @@ def test_rows_at_the_same_plc_time_keep_the_order_they_were_read_in(tmp_path: Pa
     met = [i for i in range(40) if full[i]] + [i for i in range(40) if not full[i]]
     expected = sorted(met, key=lambda i: float(rows["t_s"][i]))  # Python's sort is stable
     assert read_log(path).samples["cycle"].tolist() == [100 + i for i in expected]
+
+
+# ---- log times in the upper half of MCAP's uint64 ---------------------------------------------
+
+HIGH_NS = 2**63 + 1_000  # a log time past int64's range (MCAP log times are uint64 ns)
+
+
+def test_log_times_past_2_63_are_read_and_recovered_as_unsigned(tmp_path: Path) -> None:
+    """Events at uint64 log times of 2^63 ns and more, read back and recovered unchanged."""
+    times = [HIGH_NS + k * 1_000_000 for k in range(40)]  # one event a ms
+    whole = tmp_path / "high.mcap"
+    with whole.open("wb") as fh:
+        writer = ProtobufWriter(fh, chunk_size=400, compression=CompressionType.ZSTD)
+        writer._writer.add_metadata(
+            "cellctl.clock", {"anchor_log_time_ns": str(HIGH_NS), "anchor_plc_time_s": "40.0"}
+        )
+        for k, t in enumerate(times):
+            msg = Log(level=2 if k % 2 else 3, message=f"event {k}", name="plc")
+            msg.timestamp.FromNanoseconds(t)
+            writer.write_message("/cell/events", msg, t, t)
+        writer.finish()
+    got = read_log(whole).events
+    assert [e.log_time_ns for e in got] == times
+    assert [e.t_s for e in got] == [pytest.approx(40.0 + k * 0.001, abs=1e-9) for k in range(40)]
+    assert [(e.level, e.message) for e in got[:2]] == [("warning", "event 0"), ("info", "event 1")]
+    with whole.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    assert summary is not None
+    index = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(index) >= 3
+    last = index[-1]
+    src = tmp_path / "high-cut.mcap"  # cut inside its last chunk
+    src.write_bytes(whole.read_bytes()[: last.chunk_start_offset + last.chunk_length // 2])
+    report = recover(src)
+    kept = [t for t in times if t <= index[-2].message_end_time]
+    assert report["chunks"] == len(index) - 1 and report["corrupt_chunks"] == 0
+    out = Path(report["output"])
+    assert [e.log_time_ns for e in read_log(out).events] == kept
+    with out.open("rb") as fh:  # the summary's times as mcap's reader reads them (uint64)
+        reader = make_reader(fh, validate_crcs=True)
+        rec = reader.get_summary()
+        assert rec is not None and rec.statistics is not None
+        assert rec.statistics.message_start_time == HIGH_NS
+        assert rec.statistics.message_end_time == kept[-1]
+        assert [(c.message_start_time, c.message_end_time) for c in rec.chunk_indexes] == [
+            (c.message_start_time, c.message_end_time) for c in index[:-1]
+        ]
+        assert [m.log_time for _s, _c, m in reader.iter_messages()] == kept
+
+
+def test_recover_writes_under_a_temporary_name_until_the_file_is_whole(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The output appears under its name only when complete: until then it is OUT.recovering."""
+    from cellctl.logbook import mcapio
+
+    whole = tmp_path / "whole.mcap"
+    write_with_protobuf_writer(whole, foreign_rows(), CompressionType.ZSTD)
+    src = tmp_path / "cut.mcap"
+    src.write_bytes(whole.read_bytes()[: whole.stat().st_size // 2])
+    whole.unlink()
+    seen: list[list[str]] = []
+    close = mcapio.McapFile.close
+
+    def close_and_look(self: Any) -> None:
+        seen.append(sorted(p.name for p in tmp_path.iterdir()))
+        close(self)
+
+    monkeypatch.setattr(mcapio.McapFile, "close", close_and_look)
+    recover(src)
+    assert seen == [["cut.mcap", "cut.recovered.mcap.recovering"]]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cut.mcap", "cut.recovered.mcap"]
+
+
+# ---- lengths that run past their record --------------------------------------------------------
+
+
+def _raw_record(opcode: int, content: bytes) -> bytes:
+    return bytes([opcode]) + len(content).to_bytes(8, "little") + content
+
+
+def _raw_str(text: str, length: int | None = None) -> bytes:
+    raw = text.encode()
+    return (len(raw) if length is None else length).to_bytes(4, "little") + raw
+
+
+HEADER = build(mr.Header(profile="", library="x"))  # 9 + 4 + 4 + 1 bytes: 18
+
+
+@pytest.mark.parametrize(
+    ("record", "what"),
+    [
+        (  # a channel whose message encoding says 2^31 + 3 bytes (7 are left in its record)
+            _raw_record(0x04, b"\x01\x00\x01\x00" + _raw_str("/t") + _raw_str("json", 2**31 + 3)
+                        + bytes(4)),
+            f"a string of {2**31 + 3} bytes",
+        ),
+        (  # a channel whose topic is 10 bytes longer than its record
+            _raw_record(0x04, b"\x01\x00\x01\x00" + _raw_str("/t", 12)),
+            "a string of 12 bytes",
+        ),
+        (  # a schema whose data says 2^31 + 5 bytes
+            _raw_record(0x03, b"\x01\x00" + _raw_str("n") + _raw_str("jsonschema")
+                        + (2**31 + 5).to_bytes(4, "little") + b"{}"),
+            f"a schema's data of {2**31 + 5} bytes",
+        ),
+        (  # a schema whose data is one byte longer than its record holds
+            _raw_record(0x03, b"\x01\x00" + _raw_str("n") + _raw_str("jsonschema")
+                        + (3).to_bytes(4, "little") + b"{}"),
+            "a schema's data of 3 bytes",
+        ),
+        (  # a metadata record whose map says 2^31 bytes
+            _raw_record(0x0C, _raw_str("m") + (2**31).to_bytes(4, "little")
+                        + _raw_str("k") + _raw_str("v")),
+            f"a map of {2**31} bytes",
+        ),
+        (  # a metadata record whose value is 2 bytes longer than its record
+            _raw_record(0x0C, _raw_str("m") + (10).to_bytes(4, "little")
+                        + _raw_str("k") + _raw_str("v", 3)),
+            "a string of 3 bytes",
+        ),
+    ],
+)  # fmt: skip
+def test_a_length_past_its_record_outside_the_chunks_is_a_clear_error(
+    tmp_path: Path, record: bytes, what: str
+) -> None:
+    """MCAP strings, maps and schema data carry a uint32 length (the spec's Serialization);
+    one that runs past its record must not take the bytes of the records after it."""
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + HEADER + record + b"\x89MCAP0\r\n")
+    message = (
+        f"{path} has a malformed record at byte {8 + 18} ({what} runs past the end of its "
+        "record): the file is damaged outside its chunks, so neither reading nor "
+        "`cellctl log recover` can use it"
+    )
+    for call in (lambda: read_log(path, allow_partial=True), lambda: recover(path)):
+        with pytest.raises(LogError) as err:
+            call()
+        assert str(err.value) == message
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.mcap"]  # nothing written
+
+
+def test_a_length_past_its_record_inside_a_chunk_is_a_malformed_record(tmp_path: Path) -> None:
+    inner = _raw_record(0x04, b"\x01\x00\x01\x00" + _raw_str("/t") + _raw_str("json", 2**31 + 3)
+                        + bytes(4)) + build(mr.Message(channel_id=1, sequence=0, log_time=5,
+                                                       publish_time=5, data=b"{}"))  # fmt: skip
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + HEADER + build(chunk_of(inner, compression="")))
+    with pytest.raises(LogError) as err:
+        read_log(path, allow_partial=True)
+    assert str(err.value) == (
+        f"{path} has a malformed record (a string of {2**31 + 3} bytes runs past the end of "
+        f"its record); try `cellctl log recover {path}`"
+    )

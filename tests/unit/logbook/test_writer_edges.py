@@ -66,6 +66,16 @@ def test_missing_folders_are_made(tmp_path: Path) -> None:
     assert read_log(path).complete
 
 
+def test_closed_is_false_until_close_and_then_true(tmp_path: Path) -> None:
+    """``closed`` is a bool, like a file object's: False while open, True after ``close``."""
+    w = LogWriter(tmp_path / "x.mcap", metadata={}, state_names={})
+    assert w.closed is False
+    w.close()
+    assert w.closed is True
+    w.close()  # a second close does nothing
+    assert w.closed is True and read_log(tmp_path / "x.mcap").complete
+
+
 def test_a_path_under_a_file_is_refused_with_the_reason(tmp_path: Path) -> None:
     (tmp_path / "file").write_text("not a folder")
     path = tmp_path / "file" / "x.mcap"
