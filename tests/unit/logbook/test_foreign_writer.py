@@ -544,3 +544,23 @@ def test_a_length_past_its_record_inside_a_chunk_is_a_malformed_record(tmp_path:
         f"{path} has a malformed record (a string of {2**31 + 3} bytes runs past the end of "
         f"its record); try `cellctl log recover {path}`"
     )
+
+
+def test_bytes_after_a_schema_s_data_are_not_part_of_it(tmp_path: Path) -> None:
+    """The MCAP spec lets later versions append fields to a record; a reader ignores them. A
+    schema record with one byte after its data keeps its data, here through a recovery."""
+    schema = _raw_record(0x03, b"\x01\x00" + _raw_str("thing") + _raw_str("jsonschema")
+                         + _raw_str("{}") + b"\x07")  # fmt: skip
+    channel = build(mr.Channel(id=1, topic="/t", message_encoding="json", schema_id=1,
+                               metadata={}))  # fmt: skip
+    inner = build(mr.Message(channel_id=1, sequence=0, log_time=5, publish_time=5, data=b"{}"))
+    src = tmp_path / "cut.mcap"  # no Data End: a file its writer did not close
+    src.write_bytes(b"\x89MCAP0\r\n" + HEADER + schema + channel
+                    + build(chunk_of(inner, compression="")))  # fmt: skip
+    out = Path(recover(src)["output"])
+    with out.open("rb") as fh:
+        summary = make_reader(fh, validate_crcs=True).get_summary()
+    assert summary is not None
+    assert [(s.id, s.name, s.encoding, s.data) for s in summary.schemas.values()] == [
+        (1, "thing", "jsonschema", b"{}")
+    ]
