@@ -350,7 +350,15 @@ def recover(
     if not s.exists() and s.with_name(s.name + ".partial").exists():
         s = s.with_name(s.name + ".partial")  # the name the pass was given; its writer died
     raw = _walk_file(s)
-    chunks = list(_chunks(raw))
+    chunks: list[bytes] = []
+    indexes: list[dict[int, tuple[np.ndarray, np.ndarray]]] = []
+    for data in _chunks(raw):
+        try:
+            indexes.append(_chunk_index(data, raw))  # also finds in-chunk definitions
+        except (ValueError, KeyError, struct.error):  # a record inside is malformed: left out
+            raw.bad_chunks += 1
+            continue
+        chunks.append(data)
     if raw.complete and not raw.bad_chunks:
         raise LogError(
             f"{s} is a complete log; it needs no recovery (read it with `cellctl replay`)"
@@ -363,7 +371,6 @@ def recover(
     if d.exists():
         raise LogError(f"{d} exists; choose another output with -o OUT (nothing was written)")
     tmp = d.with_name(d.name + ".recovering")
-    indexes = [_chunk_index(data, raw) for data in chunks]  # also finds in-chunk definitions
     with open(tmp, "wb") as stream:
         out = io.McapFile(stream)
         out.start("cellctl log recover")

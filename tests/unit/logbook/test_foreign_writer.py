@@ -564,3 +564,37 @@ def test_bytes_after_a_schema_s_data_are_not_part_of_it(tmp_path: Path) -> None:
     assert [(s.id, s.name, s.encoding, s.data) for s in summary.schemas.values()] == [
         (1, "thing", "jsonschema", b"{}")
     ]
+
+
+def _chunk_with_a_record_past_its_end() -> Any:
+    inner = build(
+        mr.Schema(id=1, name="cellctl.Sample", encoding="protobuf", data=SAMPLE_SCHEMA_DATA),
+        mr.Channel(id=1, topic="/cell/samples", message_encoding="protobuf", schema_id=1,
+                   metadata={}),
+    ) + b"\x05" + (1000).to_bytes(8, "little") + b"abc"  # fmt: skip
+    return chunk_of(inner, compression="")
+
+
+@pytest.mark.parametrize("closed", [False, True])
+def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, closed: bool) -> None:
+    """A chunk that passes its CRC but holds a record running past its end is dropped as
+    corrupt, like one that fails its CRC; the good chunk after it is kept. A closed file with
+    such a chunk is recovered too: reading it says to recover it."""
+    good = build(mr.Message(channel_id=2, sequence=0, log_time=ANCHOR_NS, publish_time=0,
+                            data=b"x"))  # fmt: skip
+    channel = mr.Channel(id=2, topic="/t", message_encoding="raw", schema_id=0, metadata={})
+    tail: list[Any] = [mr.DataEnd(data_section_crc=0)] if closed else []
+    path = tmp_path / "bad.mcap"
+    path.write_bytes(
+        b"\x89MCAP0\r\n"
+        + build(mr.Header(profile="", library="by hand"), channel,
+                _chunk_with_a_record_past_its_end(), chunk_of(good, compression=""), *tail)
+        + (b"\x89MCAP0\r\n" if closed else b"")
+    )  # fmt: skip
+    with pytest.raises(LogError, match="malformed record"):
+        read_log(path, allow_partial=True)
+    report = recover(path, tmp_path / "out.mcap")
+    assert (report["chunks"], report["corrupt_chunks"], report["samples"]) == (1, 1, 0)
+    log = read_log(tmp_path / "out.mcap")
+    assert log.complete and log.chunks == 1 and log.corrupt_chunks == 0
+    assert log.channel_counts["/t"] == 1
