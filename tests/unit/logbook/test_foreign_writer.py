@@ -578,8 +578,8 @@ def _chunk_with_a_record_past_its_end() -> Any:
 @pytest.mark.parametrize("closed", [False, True])
 def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, closed: bool) -> None:
     """A chunk that passes its CRC but holds a record running past its end is dropped as
-    corrupt, like one that fails its CRC; the good chunk after it is kept. A closed file with
-    such a chunk is recovered too: reading it says to recover it."""
+    corrupt, like the one after it that fails its size check; the good chunk after them is
+    kept. A closed file with such a chunk is recovered too: reading it says to recover it."""
     good = build(mr.Message(channel_id=2, sequence=0, log_time=ANCHOR_NS, publish_time=0,
                             data=b"x"))  # fmt: skip
     channel = mr.Channel(id=2, topic="/t", message_encoding="raw", schema_id=0, metadata={})
@@ -588,13 +588,14 @@ def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, clos
     path.write_bytes(
         b"\x89MCAP0\r\n"
         + build(mr.Header(profile="", library="by hand"), channel,
-                _chunk_with_a_record_past_its_end(), chunk_of(good, compression=""), *tail)
+                _chunk_with_a_record_past_its_end(), chunk_of(good, compression="", size=1),
+                chunk_of(good, compression=""), *tail)
         + (b"\x89MCAP0\r\n" if closed else b"")
     )  # fmt: skip
     with pytest.raises(LogError, match="malformed record"):
         read_log(path, allow_partial=True)
     report = recover(path, tmp_path / "out.mcap")
-    assert (report["chunks"], report["corrupt_chunks"], report["samples"]) == (1, 1, 0)
+    assert (report["chunks"], report["corrupt_chunks"], report["samples"]) == (1, 2, 0)
     log = read_log(tmp_path / "out.mcap")
     assert log.complete and log.chunks == 1 and log.corrupt_chunks == 0
     assert log.channel_counts["/t"] == 1
