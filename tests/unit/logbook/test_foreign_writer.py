@@ -578,7 +578,7 @@ def _chunk_with_a_record_past_its_end() -> Any:
 @pytest.mark.parametrize("closed", [False, True])
 def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, closed: bool) -> None:
     """A chunk that passes its CRC but holds a record running past its end is dropped as
-    corrupt, like the one after it that fails its size check; the good chunk after them is
+    corrupt, like the one before it that fails its size check; the good chunk after them is
     kept. A closed file with such a chunk is recovered too: reading it says to recover it."""
     good = build(mr.Message(channel_id=2, sequence=0, log_time=ANCHOR_NS, publish_time=0,
                             data=b"x"))  # fmt: skip
@@ -588,7 +588,7 @@ def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, clos
     path.write_bytes(
         b"\x89MCAP0\r\n"
         + build(mr.Header(profile="", library="by hand"), channel,
-                _chunk_with_a_record_past_its_end(), chunk_of(good, compression="", size=1),
+                chunk_of(good, compression="", size=1), _chunk_with_a_record_past_its_end(),
                 chunk_of(good, compression=""), *tail)
         + (b"\x89MCAP0\r\n" if closed else b"")
     )  # fmt: skip
