@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from google.protobuf.message import DecodeError
 
 from cellctl.errors import LogError
 from cellctl.logbook import mcapio as io
@@ -259,7 +260,7 @@ def _decode(raw: _Raw) -> LogData:
     for r in runs:  # slices, not np.concatenate: that is slow for structured arrays
         samples[at : at + r.size] = r
         at += r.size
-    if blocks:  # the generic path's rows (rare): merged in log order by PLC time
+    if blocks:  # rows in another writer's encoding (rare): its order is unknown, so all by PLC time
         samples = np.concatenate([samples, *blocks])
         samples = samples[np.argsort(samples["t_s"], kind="stable")]
     names = {int(k): v for k, v in raw.metadata.get("cellctl.state_names", {}).items()}
@@ -284,6 +285,11 @@ def read_log(path: str | os.PathLike[str], *, allow_partial: bool = False) -> Lo
     except (ValueError, KeyError, struct.error) as exc:
         raise LogError(
             f"{p} has a malformed record ({exc}); try `cellctl log recover {p}`"
+        ) from None
+    except DecodeError as exc:  # a well-formed record whose payload is not a cellctl.Sample
+        raise LogError(
+            f"{p} has a /cell/samples message that is not a cellctl.Sample ({exc}): the file "
+            "was written so, and its samples cannot be read"
         ) from None
     if log.corrupt_chunks and not allow_partial:
         raise LogError(

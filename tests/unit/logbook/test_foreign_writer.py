@@ -599,3 +599,60 @@ def test_recover_leaves_out_a_chunk_with_a_malformed_record(tmp_path: Path, clos
     log = read_log(tmp_path / "out.mcap")
     assert log.complete and log.chunks == 1 and log.corrupt_chunks == 0
     assert log.channel_counts["/t"] == 1
+
+
+def test_a_row_in_another_encoding_orders_the_samples_by_plc_time(tmp_path: Path) -> None:
+    """cellctl's writer writes its own fixed layout in PLC-time order, which the reader keeps; a
+    row in another valid encoding (here the bool `contact` as the varint 2, which cellctl never
+    writes) marks another writer, whose rows may come in any order, and the samples are then
+    ordered by PLC time (stably), as the rows of the generic decoder are."""
+    full = foreign_rows()[:6]
+    full["contact"], full["state"], full["fx"] = True, 4, 2.0
+    full["t_s"] = full["t_s"][::-1].copy()  # written newest first
+    times = np.array([log_ns(float(t)) for t in full["t_s"]], np.int64)
+    records = encode_records(full, 3, times, times)
+    records["v_contact"][2] = 2
+    schema = mr.Schema(id=1, name="cellctl.Sample", encoding="protobuf", data=SAMPLE_SCHEMA_DATA)
+    channel = mr.Channel(id=3, topic="/cell/samples", message_encoding="protobuf", schema_id=1,
+                         metadata={})  # fmt: skip
+    msgs = [mr.Message(channel_id=3, sequence=k, log_time=int(times[k]), publish_time=int(times[k]),
+                       data=records[k].tobytes()[31:]) for k in range(6)]  # fmt: skip
+    path = tmp_path / "other.mcap"
+    path.write_bytes(b"\x89MCAP0\r\n" + build(
+        mr.Header(profile="", library="another writer"),
+        mr.Metadata(name="cellctl.clock", metadata=CLOCK),
+        chunk_of(build(schema, channel, *msgs), compression=""),
+    ))  # fmt: skip
+    samples = read_log(path, allow_partial=True).samples
+    assert samples["cycle"].tolist() == full["cycle"][::-1].tolist()  # oldest first
+    assert bool(np.all(samples["contact"]))
+    records["v_contact"][2] = 1  # cellctl's own layout throughout: file order kept
+    msgs[2] = mr.Message(channel_id=3, sequence=2, log_time=int(times[2]),
+                         publish_time=int(times[2]), data=records[2].tobytes()[31:])  # fmt: skip
+    path.write_bytes(b"\x89MCAP0\r\n" + build(
+        mr.Header(profile="", library="another writer"),
+        mr.Metadata(name="cellctl.clock", metadata=CLOCK),
+        chunk_of(build(schema, channel, *msgs), compression=""),
+    ))  # fmt: skip
+    assert read_log(path, allow_partial=True).samples["cycle"].tolist() == full["cycle"].tolist()
+
+
+def test_a_sample_message_that_is_not_a_sample_is_a_clear_error(tmp_path: Path) -> None:
+    """Another writer's /cell/samples message whose payload is not a cellctl.Sample protobuf
+    (b"\\xff\\xff": a truncated varint): reading says what is wrong, in one line."""
+    path = tmp_path / "garbage.mcap"
+    with path.open("wb") as fh:
+        writer = McapWriter(fh)
+        writer.start()
+        sid = writer.register_schema("cellctl.Sample", "protobuf", SAMPLE_SCHEMA_DATA)
+        cid = writer.register_channel("/cell/samples", "protobuf", sid)
+        writer.add_message(cid, log_time=ANCHOR_NS, data=b"\xff\xff", publish_time=ANCHOR_NS)
+        writer.finish()
+    with pytest.raises(LogError) as err:
+        read_log(path)
+    assert str(err.value).startswith(
+        f"{path} has a /cell/samples message that is not a cellctl.Sample ("
+    )
+    assert "\n" not in str(err.value)
+    with pytest.raises(LogError, match=r"is not a cellctl\.Sample"):
+        log_info(path)
