@@ -653,6 +653,7 @@ def test_a_sample_message_that_is_not_a_sample_is_a_clear_error(tmp_path: Path) 
     assert str(err.value).startswith(
         f"{path} has a /cell/samples message that is not a cellctl.Sample ("
     )
+    assert str(err.value).endswith("): the file was written so, and its samples cannot be read")
     assert "\n" not in str(err.value)
     with pytest.raises(LogError, match=r"is not a cellctl\.Sample"):
         log_info(path)
