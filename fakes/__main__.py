@@ -39,6 +39,7 @@ import traceback
 from pathlib import Path
 from typing import Any, NoReturn, TextIO, cast
 
+from fakes.ads.clock import NICE_STEPS, raise_nice
 from fakes.ads.control import ControlClient, ControlError
 from fakes.ads.server import DEFAULT_NET_ID
 from fakes.serve import CellTarget, OptionsError, ServiceOptions
@@ -233,7 +234,10 @@ def serve(args: argparse.Namespace) -> int:
         raise UserError(f"cannot listen on {where}: {exc}") from exc
     try:
         print(service.listening_line(), flush=True)
-        while not stop.wait(0.2):
+        # This thread too takes the interpreter lock (each second): above the clients, as the
+        # ADS threads, so that the OS does not preempt it while the PLC thread waits for it.
+        raise_nice(NICE_STEPS)
+        while not stop.wait(1.0):
             if service.clock.error is not None:
                 print(f"PLC clock stopped: {service.clock.error!r}", file=sys.stderr)
                 return 1

@@ -24,9 +24,13 @@ cycle's slack, so that a PLC thread that gets the lock at once costs the clients
 ADS threads pass the gate before each request: once the cycle is overdue they wait (without the
 interpreter lock) until it ran, so that the PLC thread is soon the only one that asks.
 
-Priority: a paced clock thread asks for the real-time policy (SCHED_FIFO, lowest level) where the
+Priority: a paced clock thread asks for the real-time policy (SCHED_FIFO, level 2) where the
 OS grants it, as TwinCAT runs its PLC task on a real-time core, and gives it up when it falls so
-far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice steps up.
+far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice steps up. An ADS
+thread holds the interpreter lock (and often the runtime lock) while it serves a request in
+Python: if the OS preempted it then for a busy client process, the PLC thread would wait for it
+for a time slice. So it serves each request under ``RequestBoost``: SCHED_FIFO level 1 (below
+the PLC task) for at most ``BOOST_BUDGET_NS`` of every second, then at its nice level again.
 """
 
 from __future__ import annotations
@@ -62,7 +66,10 @@ def parse_speed(text: str) -> float | None:
     return speed
 
 
-REALTIME_PRIORITY = 1  # the lowest SCHED_FIFO level: above every ordinary thread, below the OS's
+REALTIME_PRIORITY = 2  # the PLC task's SCHED_FIFO level: above every ordinary thread and above
+# the ADS threads' boost (``RequestBoost``), below the OS's own real-time threads
+BOOST_PRIORITY = 1
+BOOST_BUDGET_NS = 100_000_000  # per thread and second: a flood of requests cannot starve the OS
 NICE_STEPS = 10  # the clock's priority without the real-time policy, and the ADS threads'
 MIN_REALTIME_PERIOD_NS = 500_000  # shorter wall periods run without the real-time policy
 
@@ -96,6 +103,42 @@ def raise_nice(steps: int) -> None:
     tid = threading.get_native_id()
     with contextlib.suppress(OSError):
         os.setpriority(os.PRIO_PROCESS, tid, max(-20, os.getpriority(os.PRIO_PROCESS, tid) - steps))
+
+
+class RequestBoost:
+    """``with boost:`` runs the calling thread at ``BOOST_PRIORITY`` (see the module docstring);
+    one per thread. Where the OS refuses the policy it stops asking."""
+
+    def __init__(self, monotonic_ns: Callable[[], int] = time.monotonic_ns) -> None:
+        self.allowed = hasattr(os, "sched_setscheduler")
+        self.used_ns = 0  # boosted time in the current second
+        self._window_ns = 0
+        self._since_ns: int | None = None
+        self._now_ns = monotonic_ns
+
+    def __enter__(self) -> RequestBoost:
+        if not self.allowed:
+            return self
+        now_ns = self._now_ns()
+        if now_ns - self._window_ns >= 1_000_000_000:
+            self._window_ns, self.used_ns = now_ns, 0
+        if self.used_ns < BOOST_BUDGET_NS:
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(BOOST_PRIORITY))
+            except OSError:
+                self.allowed = False
+            else:
+                self._since_ns = now_ns
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._since_ns is None:
+            return
+        # Back to the ordinary policy; Linux keeps the thread's nice level meanwhile.
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        self.used_ns += self._now_ns() - self._since_ns
+        self._since_ns = None
 
 
 def _drop_realtime() -> None:

@@ -25,8 +25,10 @@ Anything else (wrong magic, truncated packet, unknown service) gets no answer, a
 
 from __future__ import annotations
 
+import contextlib
 import hmac
 import os
+import select
 import socket
 import struct
 import threading
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 
 import structlog
 
+from fakes.ads.clock import NICE_STEPS, raise_nice
 from fakes.ads.codec import format_net_id
 from fakes.ads.constants import (
     ADSERR_DEVICE_INVALIDACCESS,
@@ -127,7 +130,9 @@ class RouteService:
         self.refused = 0
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((host, port))
-        self._sock.settimeout(0.1)  # lets the loop notice stop()
+        # The loop blocks in select on the socket and a wake-up pipe (no periodic wake-ups: each
+        # would take the interpreter lock from the PLC thread of the same process).
+        self._wake_r, self._wake_w = os.pipe()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="ads-udp", daemon=True)
 
@@ -142,9 +147,14 @@ class RouteService:
 
     def stop(self) -> None:
         self._stop.set()
+        with contextlib.suppress(OSError):
+            os.write(self._wake_w, b"x")
         if self._thread.is_alive():
             self._thread.join(2.0)
         self._sock.close()
+        for fd in (self._wake_r, self._wake_w):
+            with contextlib.suppress(OSError):
+                os.close(fd)
 
     def answer(self, data: bytes) -> bytes | None:
         """The reply to one datagram (None: no reply)."""
@@ -193,12 +203,16 @@ class RouteService:
         return 0
 
     def _run(self) -> None:
+        raise_nice(NICE_STEPS)  # (as the TCP transport's threads)
         while not self._stop.is_set():
             try:
+                ready, _, _ = select.select([self._sock.fileno(), self._wake_r], [], [])
+                if self._stop.is_set():
+                    return
+                if self._sock.fileno() not in ready:
+                    continue
                 data, peer = self._sock.recvfrom(MAX_PACKET_BYTES)
-            except TimeoutError:
-                continue
-            except OSError:
+            except (OSError, ValueError):
                 return
             reply = self.answer(data)
             if reply is not None:

@@ -1,9 +1,10 @@
 """The PLC clock thread: its priority requests, observed through patched ``os`` calls, and its
 defaults and life cycle (start, stop, start again).
 
-The arguments are the Linux ones (sched(7), setpriority(2)): SCHED_FIFO at its lowest level 1
-for a paced clock, back to SCHED_OTHER (level 0) when it resynchronises, else 10 nice steps
-above the process, never below the nice floor of -20. Nothing here changes a real priority.
+The arguments are the Linux ones (sched(7), setpriority(2)): SCHED_FIFO at level 2 for a paced
+clock, back to SCHED_OTHER (level 0) when it resynchronises, else 10 nice steps above the
+process, never below the nice floor of -20; an ADS thread's request boost at level 1, below the
+clock, within its budget. Nothing here changes a real priority.
 """
 
 from __future__ import annotations
@@ -81,11 +82,11 @@ def test_without_setpriority_nothing_is_asked(monkeypatch: pytest.MonkeyPatch) -
     assert fake.calls == []
 
 
-def test_a_realtime_request_asks_for_fifo_level_1(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_realtime_request_asks_for_fifo_level_2(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     tid = threading.get_native_id()
     assert clock_module._raise_thread_priority(True) is True
-    assert fake.calls == [("sched_setscheduler", tid, os.SCHED_FIFO, 1)]  # and no nice steps
+    assert fake.calls == [("sched_setscheduler", tid, os.SCHED_FIFO, 2)]  # and no nice steps
 
 
 def test_a_refused_realtime_policy_falls_back_to_nice(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -94,7 +95,7 @@ def test_a_refused_realtime_policy_falls_back_to_nice(monkeypatch: pytest.Monkey
     tid = threading.get_native_id()
     assert clock_module._raise_thread_priority(True) is False
     assert fake.calls == [
-        ("sched_setscheduler", tid, os.SCHED_FIFO, 1),
+        ("sched_setscheduler", tid, os.SCHED_FIFO, 2),
         ("getpriority", os.PRIO_PROCESS, tid),
         ("setpriority", os.PRIO_PROCESS, tid, -10),
     ]
@@ -284,3 +285,55 @@ def test_a_request_waits_five_milliseconds_at_most_by_default() -> None:
     gate._cond = Condition()  # type: ignore[assignment]
     gate.wait()
     assert timeouts == [0.005] and gate.waits == 1
+
+
+class Ticks:
+    """A monotonic clock the test moves by hand (ns)."""
+
+    def __init__(self) -> None:
+        self.now_ns = 10**12
+
+    def __call__(self) -> int:
+        return self.now_ns
+
+
+def test_a_request_boost_runs_below_the_clock_and_returns(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeOs(monkeypatch)
+    boost = clock_module.RequestBoost(Ticks())
+    with boost:
+        assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]  # the calling thread
+    assert fake.calls[1:] == [("sched_setscheduler", 0, os.SCHED_OTHER, 0)]
+    assert clock_module.BOOST_PRIORITY < clock_module.REALTIME_PRIORITY
+
+
+def test_the_boost_keeps_to_its_budget_per_second(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeOs(monkeypatch)
+    ticks = Ticks()
+    boost = clock_module.RequestBoost(ticks)
+    budget_ns = clock_module.BOOST_BUDGET_NS
+    for _ in range(4):  # 4 requests of a quarter of the budget each use it up
+        with boost:
+            ticks.now_ns += budget_ns // 4
+    assert boost.used_ns == budget_ns
+    fake.calls.clear()
+    with boost:  # over budget: served at the thread's own level
+        ticks.now_ns += 1000
+    assert fake.calls == []
+    ticks.now_ns += 1_000_000_000  # a new second: boosted again
+    with boost:
+        pass
+    assert fake.calls == [
+        ("sched_setscheduler", 0, os.SCHED_FIFO, 1), ("sched_setscheduler", 0, os.SCHED_OTHER, 0),
+    ]  # fmt: skip
+
+
+def test_a_refused_boost_is_not_asked_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeOs(monkeypatch)
+    fake.refuse.add("sched_setscheduler")
+    boost = clock_module.RequestBoost(Ticks())
+    with boost:
+        pass
+    with boost:
+        pass
+    assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
+    assert not boost.allowed
