@@ -286,6 +286,7 @@ class CellService:
         return {
             "clock": asdict(self.clock.stats),
             "server": asdict(self.server.stats),
+            "native_requests": self.server.native_requests,  # answered without the interpreter
             "transport": asdict(self.server.transport_stats),
             "notifications": asdict(self.server.plc.notifications.stats),
             "connections": self.server.connection_count(),

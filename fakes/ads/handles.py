@@ -4,6 +4,9 @@ Pure bookkeeping, no I/O. A handle belongs to the connection that made it: for a
 connection it does not exist (ADS 0x710, symbol not found), as on TwinCAT. Handles are bounded
 per connection and in total (beyond: 0x70A, no memory); a connection's handles go when it
 closes, all of them when the PLC program is reloaded.
+
+A connection with a native side (``Connection.link``, see ``fakes.ads.native``) learns every
+change to its handles at once, so that it answers reads by handle as this table would.
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ class HandleTable:
         handle = next(self._next)
         self._entries[handle] = HandleEntry(symbol, conn, read)
         self._per_conn[conn.id] = held + 1
+        link = getattr(conn, "link", None)
+        if link is not None:
+            link.add_handle(handle, symbol.index_group, symbol.index_offset, symbol.size)
         return handle
 
     def get(self, conn: Connection | None, handle: int) -> HandleEntry:
@@ -65,6 +71,9 @@ class HandleTable:
     def release(self, conn: Connection, handle: int) -> None:
         self.get(conn, handle)
         del self._entries[handle]
+        link = getattr(conn, "link", None)
+        if link is not None:
+            link.remove_handle(handle)
         left = self._per_conn.get(conn.id, 1) - 1
         if left:
             self._per_conn[conn.id] = left
@@ -75,7 +84,16 @@ class HandleTable:
         for handle in [h for h, e in self._entries.items() if e.conn is conn]:
             del self._entries[handle]
         self._per_conn.pop(conn.id, None)
+        _clear_link(conn)
 
     def clear(self) -> None:
+        for conn in {id(e.conn): e.conn for e in self._entries.values()}.values():
+            _clear_link(conn)
         self._entries.clear()
         self._per_conn.clear()
+
+
+def _clear_link(conn: Connection) -> None:
+    link = getattr(conn, "link", None)
+    if link is not None:
+        link.clear_handles()

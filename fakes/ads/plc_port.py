@@ -60,6 +60,7 @@ from fakes.ads.constants import (
     Command,
 )
 from fakes.ads.handles import HandleEntry, HandleRefused, HandleTable
+from fakes.ads.native import HotRanges
 from fakes.ads.notifications import NotificationManager, Source
 from fakes.ads.plc_sums import MEMORY_GROUPS, SUM_GROUPS, Refused, SumCommands
 from fakes.ads.transport import Connection
@@ -84,6 +85,7 @@ MAX_CACHED_READERS = 4096
 TWINCAT_VERSION = (3, 1, 4024)
 
 _U32 = struct.Struct("<I")
+_SUM_ITEM = struct.Struct("<III")
 
 
 def _name(data: bytes) -> str:
@@ -115,6 +117,7 @@ class PlcPort:
         # Readers planned once per (group, offset, length) that clients read again and again.
         self._readers: dict[tuple[int, int, int], Callable[[], bytes]] = {}
         self._sums = SumCommands(self)
+        self.hot: HotRanges | None = None  # the native front end's ranges (fakes.ads.native)
 
     def load(self, image: PlcImage) -> None:
         """Serve a new image (a reloaded program): all handles and notifications become invalid."""
@@ -124,6 +127,8 @@ class PlcPort:
         self.reset_clients()
         self._tables = None
         self._loads += 1
+        if self.hot is not None:
+            self.hot.reset()
 
     @property
     def symbol_version(self) -> int:
@@ -155,11 +160,14 @@ class PlcPort:
     def _new_handle(self, conn: Connection, symbol: Symbol) -> int:
         try:
             read = self._reader(symbol.index_group, symbol.index_offset, symbol.size)
-            return self._handles.new(conn, symbol, read)
+            handle = self._handles.new(conn, symbol, read)
         except ImageError as exc:
             raise Refused(exc.ads_error) from exc
         except HandleRefused as exc:
             raise Refused(exc.code) from exc
+        if self.hot is not None:
+            self.hot.register(symbol.index_group, symbol.index_offset, symbol.size)
+        return handle
 
     @property
     def running(self) -> bool:
@@ -267,9 +275,13 @@ class PlcPort:
             if length >= entry.symbol.size:
                 # A longer buffer gets the symbol's bytes only (pyads reads STRINGs into 1 KiB).
                 try:
-                    return entry.read()
+                    data = entry.read()
                 except ImageError as exc:
                     raise Refused(exc.ads_error) from exc
+                if self.hot is not None:
+                    symbol = entry.symbol
+                    self.hot.register(symbol.index_group, symbol.index_offset, symbol.size)
+                return data
             return self._read_symbol(entry.symbol, length)
         if ig == ADSIGRP_SYM_VERSION:
             return self._fit(bytes((self.symbol_version,)), length)
@@ -303,9 +315,22 @@ class PlcPort:
     def sum_read(self, conn: Connection, count: int, data: bytes, read_length: int) -> bytes:
         """The answer of a sum read (0xF080) of ``count`` ranges; raises ``Refused``."""
         try:
-            return self._sums.read(conn, count, data, read_length)
+            answer = self._sums.read(conn, count, data, read_length)
         except PayloadError as exc:
             raise Refused(ADSERR_DEVICE_INVALIDDATA) from exc
+        if self.hot is not None and answer[: 4 * count] == bytes(4 * count):
+            # Every sub-read succeeded: its ranges go into the native snapshot.
+            for ig, io, length in _SUM_ITEM.iter_unpack(data[: 12 * count]):
+                if ig in MEMORY_GROUPS:
+                    self.hot.register(ig, io, length)
+        return answer
+
+    def range_reader(self, ig: int, io: int, length: int) -> Callable[[], bytes]:
+        """A planned reader of one memory range; raises ``Refused``."""
+        try:
+            return self._reader(ig, io, length)
+        except ImageError as exc:
+            raise Refused(exc.ads_error) from exc
 
     def batch_reader(self, items: list[tuple[int, int, int]]) -> Callable[[], bytes]:
         """One reader of many ranges, their bytes back to back (planned once, for sum reads)."""
@@ -330,9 +355,12 @@ class PlcPort:
                 if len(self._readers) >= MAX_CACHED_READERS:
                     self._readers.clear()
                 read = self._readers[key] = self._reader(ig, io, length)
-            return read()
+            data = read()
         except ImageError as exc:
             raise Refused(exc.ads_error) from exc
+        if self.hot is not None:
+            self.hot.register(ig, io, length)
+        return data
 
     def _read_symbol(self, symbol: Symbol, length: int) -> bytes:
         # A longer buffer gets the symbol's bytes only (pyads reads every STRING into 1 KiB).

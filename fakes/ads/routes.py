@@ -15,6 +15,7 @@ from __future__ import annotations
 import ipaddress
 import socket
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from fakes.ads.codec import format_net_id, parse_net_id
@@ -95,6 +96,7 @@ class RouteTable:
     def __init__(self, routes: list[Route] | None = None) -> None:
         self._lock = threading.Lock()
         self._routes: dict[bytes, Route] = {}
+        self._listeners: list[Callable[[], None]] = []
         for route in routes or []:
             self.add(route)
 
@@ -104,6 +106,12 @@ class RouteTable:
             if route.net_id not in self._routes and len(self._routes) >= MAX_ROUTES:
                 raise RouteError(f"the route table is full ({MAX_ROUTES} routes)")
             self._routes[route.net_id] = route
+        for listener in self._listeners:
+            listener()
+
+    def on_change(self, listener: Callable[[], None]) -> None:
+        """``listener()`` runs after every added or replaced route."""
+        self._listeners.append(listener)
 
     def routes(self) -> list[Route]:
         with self._lock:

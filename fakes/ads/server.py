@@ -18,6 +18,15 @@ records first.
 Before each request the serving thread passes the PLC clock's ``gate`` (``fakes.ads.clock``):
 while a PLC cycle is due it waits for it, so that the clock thread gets the interpreter lock.
 
+Native front end (``fakes.ads.native``, where the extension is built): the transport's native
+side answers reads by handle, reads of PLC memory and sum reads of PLC memory from a snapshot
+of the ranges clients read, without the interpreter, under the same conditions as the fast
+path below (the frame is for this NetId and port 851, from a source NetId the route check
+passed for this connection since the route table last changed, the system in RUN, no answer
+delay), and hands everything else to ``_on_frame``. ``publish`` refreshes that snapshot (and
+those conditions) under the runtime lock: the cycle hook calls it after every cycle, and
+``_on_packet`` after every request that is not a plain read, before its answer.
+
 Fault hooks: ``drop_connections()`` closes every client socket; ``answer_delay_s`` delays every
 answer (on the client's own reader thread, never on the clock).
 
@@ -47,6 +56,7 @@ from fakes.ads.codec import (
     AmsHeader,
     AmsPacket,
     PayloadError,
+    ReadWriteRequest,
     Request,
     decode_packet,
     decode_request,
@@ -72,6 +82,7 @@ from fakes.ads.constants import (
     filetime_from_unix_ns,
 )
 from fakes.ads.files import FileService
+from fakes.ads.native import HotRanges, front_end
 from fakes.ads.notifications import Deferred
 from fakes.ads.plc_port import PlcPort
 from fakes.ads.plc_sums import Refused
@@ -145,14 +156,20 @@ class AdsServer:
         self.files = FileService(files_root) if files_root is not None else None
         self.system = SystemPort(PORT_SYSTEM, self.files)
         self.system.on_transition(self._system_changed)
-        self.answer_delay_s = 0.0
+        self._answer_delay_s = 0.0
         self.stats = ServerStats()
         self.gate = CycleGate()  # a paced PLC clock publishes its cycles here (fakes.serve)
         self._extra: dict[int, tuple[PortService, bool]] = {}
         self._loopback_only: set[int] = set()
+        self.front = front_end(self.net_id)
+        self._hot: HotRanges | None = None
+        if self.front is not None:
+            self._hot = self.plc.hot = HotRanges(self.front, self.plc)
+            self.routes.on_change(self.front.bump_routes)
         self._tcp = TcpServer(
-            host, port, self._on_frame, self._on_close, max_frame_bytes, queue_bytes, limits
-        )
+            host, port, self._on_frame, self._on_close, max_frame_bytes, queue_bytes, limits,
+            self.front,
+        )  # fmt: skip
         self._filetime_base_ns: int | None = None
 
     # --- lifecycle ------------------------------------------------------------------------
@@ -210,11 +227,39 @@ class AdsServer:
         """True while the PLC task should execute (system in RUN and PLC application in RUN)."""
         return self.system.state == AdsState.RUN and self.plc.running
 
+    @property
+    def answer_delay_s(self) -> float:
+        """Fault injection: every answer waits this long (the native front end then pauses)."""
+        return self._answer_delay_s
+
+    @answer_delay_s.setter
+    def answer_delay_s(self, delay_s: float) -> None:
+        self._answer_delay_s = delay_s
+        if self.front is not None and delay_s > 0:
+            self.front.set_enabled(False)  # at once; a publish turns it on again
+
+    @property
+    def native_requests(self) -> int:
+        """Requests the native front end answered (0 without one)."""
+        return 0 if self.front is None else int(self.front.served)
+
+    def publish(self) -> None:
+        """Refresh the native front end's snapshot and conditions; the caller holds ``lock``."""
+        if self._hot is None or self.front is None:
+            return
+        self.front.set_enabled(
+            self.system.state == AdsState.RUN
+            and self.answer_delay_s <= 0
+            and PORT_PLC not in self._loopback_only
+        )
+        self._hot.publish()
+
     def after_cycle(self, plc_time_ns: int) -> Deferred | None:
         """Sample notifications at a cycle boundary; the caller holds ``lock``.
 
         Returns the sending of the frames, for the caller to run once it released the lock.
         """
+        self.publish()
         if self._filetime_base_ns is None:
             self._filetime_base_ns = time.time_ns() - plc_time_ns
         if self.system.state != AdsState.RUN:
@@ -225,6 +270,7 @@ class AdsServer:
     def load(self, image: PlcImage) -> None:
         with self.lock:
             self.plc.load(image)
+            self.publish()
 
     def drop_connections(self) -> int:
         return self._tcp.drop_all()
@@ -255,7 +301,7 @@ class AdsServer:
                 and self.answer_delay_s <= 0
                 and self.system.state == AdsState.RUN
                 and PORT_PLC not in self._loopback_only
-                and self.routes.allows(source, conn.peer[0], conn.peer_is_loopback)
+                and self._routed(conn, source)
             ):
                 code, data = self._fast_read(conn, command, body)
                 if data is not None:
@@ -275,7 +321,10 @@ class AdsServer:
                     return 0, None
                 ig, io, read_length = _IG_IO_LEN.unpack_from(body, AMS_HEADER_SIZE)
                 with self.lock:
-                    return 0, self.plc.read_range(conn, ig, io, read_length)
+                    data = self.plc.read_range(conn, ig, io, read_length)
+                    if self._hot is not None:
+                        self._hot.publish_new()  # a read changes nothing but the ranges held
+                    return 0, data
             if len(body) < _SUM_HEAD_BYTES:
                 return 0, None
             ig, io, read_length, write_length = _IG_IO_LEN_LEN.unpack_from(body, AMS_HEADER_SIZE)
@@ -283,7 +332,10 @@ class AdsServer:
                 return 0, None
             data = body[_SUM_HEAD_BYTES:]
             with self.lock:
-                return 0, self.plc.sum_read(conn, io, data, read_length)
+                answer = self.plc.sum_read(conn, io, data, read_length)
+                if self._hot is not None:
+                    self._hot.publish_new()
+                return 0, answer
         except Refused as exc:
             return exc.code, b""
         except Exception:
@@ -301,7 +353,7 @@ class AdsServer:
             if not conn.peer_is_loopback:
                 self.stats.refused_port += 1
                 return encode_packet(header.response(0, ERR_TARGET_PORT_NOT_FOUND), b"")
-        elif not self.routes.allows(header.source_net_id, conn.peer[0], conn.peer_is_loopback):
+        elif not self._routed(conn, header.source_net_id):
             self.stats.refused_route += 1
             log.info(
                 "ads frame without a route, closing",
@@ -334,14 +386,35 @@ class AdsServer:
                 if locked:
                     with self.lock:
                         payload = service.handle(conn, header, request)
+                        if self._hot is None:
+                            pass
+                        elif _is_plain_read(header, request):
+                            self._hot.publish_new()
+                        else:
+                            self.publish()  # what the client is told next is in the snapshot
                 else:
                     payload = service.handle(conn, header, request)
+                    if self._hot is not None:
+                        with self.lock:
+                            self.publish()
             except Exception:
                 # A bug must not take the client's connection (or the server) down with it.
                 self.stats.internal_errors += 1
                 log.exception("ads request failed", command=header.command, port=header.target_port)
                 payload = encode_error(header.command, ADSERR_DEVICE_ERROR)
         return encode_packet(header.response(len(payload)), payload)
+
+    def _routed(self, conn: Connection, source: bytes) -> bool:
+        """The route check; a pass lets the connection's native side serve ``source`` too,
+        until the route table changes (its version is read before the check)."""
+        front = self.front
+        version = 0 if front is None else front.routes_version
+        if not self.routes.allows(source, conn.peer[0], conn.peer_is_loopback):
+            return False
+        link = getattr(conn, "link", None)
+        if link is not None:
+            link.allow_source(source, version)
+        return True
 
     def _on_close(self, conn: Connection) -> None:
         with self.lock:
@@ -357,3 +430,10 @@ class AdsServer:
         if new == AdsState.RUN and old != AdsState.RUN:
             self.plc.state = AdsState.RUN
         log.info("twincat state", old=old.name, new=new.name)
+
+
+def _is_plain_read(header: AmsHeader, request: Request) -> bool:
+    """A request that changes nothing (a read, or a sum read): no publish needed after it."""
+    if header.command == Command.READ:
+        return True
+    return isinstance(request, ReadWriteRequest) and request.index_group == ADSIGRP_SUMUP_READ

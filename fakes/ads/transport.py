@@ -16,6 +16,13 @@ of all clients together may buffer ``max_buffered_bytes`` (the client that would
 closed); at ``max_connections`` a new client closes the longest-idle one (no complete frame for
 ``idle_after_s``, or none yet) so that it always gets in, and is refused only when every
 connection is busy.
+
+Native front end (``fakes.ads.native``, when the server has one): each connection also gets a
+native ``link`` on its socket. Between frames the reader hands the socket to ``link.pump``,
+which answers the reads it can serve from the snapshot without the interpreter lock and
+returns the bytes from the first frame it cannot, which go through the deframer as above (and
+a frame left unfinished is waited for here, with its deadline). Every send then goes through
+the link's send lock.
 """
 
 from __future__ import annotations
@@ -32,13 +39,14 @@ from dataclasses import dataclass
 
 import structlog
 
-from fakes.ads.clock import NICE_STEPS, raise_nice
+from fakes.ads.clock import NICE_STEPS, RequestBoost, raise_nice
 from fakes.ads.codec import (
     DEFAULT_MAX_FRAME_BYTES,
     FrameError,
     StreamDeframer,
 )
 from fakes.ads.constants import AMS_TCP_CMD_AMS
+from fakes.ads.native import Front, new_link
 from fakes.ads.routes import is_loopback
 
 log = structlog.get_logger(__name__)
@@ -108,6 +116,7 @@ class Connection:
         queue_bytes: int,
         limits: TransportLimits | None = None,
         budget: _InputBudget | None = None,
+        front: Front | None = None,
     ) -> None:
         self.id = next(self._ids)
         self.peer = peer
@@ -117,9 +126,11 @@ class Connection:
             budget = _InputBudget(self._limits.max_buffered_bytes)
         self._budget = budget
         self._buffered = 0  # this connection's share of the budget
-        self.last_frame_ns = time.monotonic_ns()  # accept time until the first frame
-        self.frames_received = 0
+        self._last_frame_ns = time.monotonic_ns()  # accept time until the first frame
+        self._frames = 0
         self._sock = sock
+        # The native side of the socket: answers the reads it can, hands back the rest.
+        self.link = None if front is None else new_link(front, sock.fileno(), max_frame_bytes)
         self._on_frame = on_frame
         self._on_close = on_close
         self._stats = stats
@@ -141,6 +152,24 @@ class Connection:
     @property
     def closed(self) -> bool:
         return self._closed
+
+    @property
+    def last_frame_ns(self) -> int:
+        """When the last complete frame arrived (monotonic; accept time before the first)."""
+        if self.link is None:
+            return self._last_frame_ns
+        return max(self._last_frame_ns, int(self.link.last_frame_ns))
+
+    @property
+    def frames_received(self) -> int:
+        return self._frames + (0 if self.link is None else int(self.link.frames))
+
+    def _sendall(self, data: bytes) -> None:
+        if self.link is not None:
+            self.link.sendall(data)  # under the link's send lock, without the interpreter
+        else:
+            with self._send_lock:
+                self._sock.sendall(data)
 
     def send(self, frame: bytes) -> bool:
         """Queue a frame; returns False (and disconnects the client) when its queue is full."""
@@ -168,8 +197,7 @@ class Connection:
         if self._closed:
             return False
         try:
-            with self._send_lock:
-                self._sock.sendall(frame)
+            self._sendall(frame)
         except OSError:
             self.close()
             return False
@@ -210,10 +238,12 @@ class Connection:
     def _read_loop(self) -> None:
         # A reader that the OS preempts while it holds the interpreter lock keeps the PLC thread
         # (which waits for that lock) from its cycle: at the PLC's fallback priority it gets
-        # back sooner on a busy machine. It sleeps in recv between requests.
+        # back sooner on a busy machine, and it serves requests in Python boosted above every
+        # client (``clock.RequestBoost``). It sleeps in recv (or the native pump) between them.
         raise_nice(NICE_STEPS)
+        boost = RequestBoost()
         frame_started_ns: int | None = None
-        budget, deframer, recv = self._budget, self._deframer, self._sock.recv
+        budget, deframer, recv, link = self._budget, self._deframer, self._sock.recv, self.link
         try:
             while not self._closed:
                 try:
@@ -221,7 +251,10 @@ class Connection:
                         self._stats.dropped_deadline += 1
                         log.info("ads client frame timed out", peer=self.peer, conn=self.id)
                         break
-                    chunk = recv(RECV_CHUNK_BYTES)
+                    if link is not None and frame_started_ns is None:
+                        chunk = link.pump()  # between frames: the native side reads first
+                    else:
+                        chunk = recv(RECV_CHUNK_BYTES)
                 except (OSError, ValueError):  # ValueError: poll on a closed socket
                     break
                 if not chunk:
@@ -240,11 +273,13 @@ class Connection:
                         break
                     self._buffered = pending
                 if frames:
-                    self.last_frame_ns = now_ns = time.monotonic_ns()
-                    self.frames_received += len(frames)
+                    self._last_frame_ns = now_ns = time.monotonic_ns()
+                    self._frames += len(frames)
                     # A frame's clock starts with its first byte (a chunk may end inside one).
                     frame_started_ns = now_ns if pending else None
-                    if not self._dispatch(frames):
+                    with boost:
+                        served = self._dispatch(frames)
+                    if not served:
                         return
                 elif frame_started_ns is None:
                     frame_started_ns = time.monotonic_ns()
@@ -274,6 +309,7 @@ class Connection:
         return True
 
     def _write_loop(self) -> None:
+        raise_nice(NICE_STEPS)  # (see _read_loop)
         while True:
             with self._cond:
                 while not self._queue and not self._closed:
@@ -284,8 +320,7 @@ class Connection:
                 self._queue.clear()
                 self._queued_bytes = 0
             try:
-                with self._send_lock:
-                    self._sock.sendall(batch)
+                self._sendall(batch)
             except OSError:
                 self.close()
                 return
@@ -303,7 +338,9 @@ class TcpServer:
         max_frame_bytes: int = DEFAULT_MAX_FRAME_BYTES,
         queue_bytes: int = DEFAULT_QUEUE_BYTES,
         limits: TransportLimits | None = None,
+        front: Front | None = None,
     ) -> None:
+        self.front = front
         self.limits = limits if limits is not None else TransportLimits()
         self._budget = _InputBudget(self.limits.max_buffered_bytes)
         self._host = host
@@ -332,13 +369,17 @@ class TcpServer:
 
     def start(self) -> None:
         listener = socket.create_server((self._host, self._port), backlog=64, reuse_port=False)
-        listener.settimeout(0.1)  # lets the accept loop notice stop() without a wake-up socket
+        # accept blocks (no periodic wake-ups, which would take the interpreter lock from the PLC
+        # thread); stop() wakes it by shutting the listener down.
         self._listener = listener
         self._thread = threading.Thread(target=self._accept_loop, name="ads-accept", daemon=True)
         self._thread.start()
 
     def stop(self) -> None:
         self._stopping.set()
+        if self._listener is not None:
+            with contextlib.suppress(OSError):
+                self._listener.shutdown(socket.SHUT_RDWR)
         if self._thread is not None:
             self._thread.join(2.0)
         if self._listener is not None:
@@ -357,12 +398,16 @@ class TcpServer:
 
     def _accept_loop(self) -> None:
         assert self._listener is not None
+        # It holds the interpreter lock while it sets up a connection: preempted then, it
+        # would hold up the PLC thread as a reader would (see _read_loop).
+        raise_nice(NICE_STEPS)
         while not self._stopping.is_set():
             try:
                 sock, peer = self._listener.accept()
-            except TimeoutError:
-                continue
             except OSError:
+                return
+            if self._stopping.is_set():
+                sock.close()
                 return
             if len(self.connections()) >= self.limits.max_connections and not self._evict_idle():
                 self.stats.refused_full += 1
@@ -380,6 +425,7 @@ class TcpServer:
                 self._queue_bytes,
                 self.limits,
                 self._budget,
+                self.front,
             )
             with self._lock:
                 self._connections[conn.id] = conn

@@ -1,0 +1,18 @@
+"""The one native part: the fake ADS target's front end (fakes/ads/_frontend.c).
+
+Optional: where it does not build, the install goes on and the target serves every request in
+Python (fakes.ads.native says so in one log line).
+"""
+
+from setuptools import Extension, setup
+
+setup(
+    ext_modules=[
+        Extension(
+            "fakes.ads._frontend",
+            ["fakes/ads/_frontend.c"],
+            extra_compile_args=["-O2", "-Wall", "-Wextra", "-Wno-unused-parameter"],
+            optional=True,
+        )
+    ]
+)
