@@ -1,4 +1,4 @@
-"""The one native part: the fake ADS target's front end (fakes/ads/_frontend.c).
+"""The one native part: the fake ADS target's front end (fakes/ads/_frontend.c, _frontend_link.c).
 
 Optional: where it does not build, the install goes on and the target serves every request in
 Python (fakes.ads.native says so in one log line).
@@ -10,7 +10,8 @@ setup(
     ext_modules=[
         Extension(
             "fakes.ads._frontend",
-            ["fakes/ads/_frontend.c"],
+            ["fakes/ads/_frontend.c", "fakes/ads/_frontend_link.c"],
+            depends=["fakes/ads/_frontend.h"],
             extra_compile_args=["-O2", "-Wall", "-Wextra", "-Wno-unused-parameter"],
             optional=True,
         )
