@@ -12,7 +12,8 @@ figure.
    beside those of a bare paced thread in another process meanwhile (the machine's own share),
    and its cycle rate while one connection asks for 10 000 subscriptions. Also the servers' CPU
    time per request (beyond the fake's idle PLC work), which a loaded machine disturbs less
-   than the rates, and the load average.
+   than the rates, and the load average. The fake answers these reads with its native front end
+   (``fakes.ads.native``) where it is built; ``CELLCTL_ADS_NATIVE=0`` measures its Python path.
 
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
@@ -354,6 +355,7 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     lateness, which no server design removes)."""
     stats = _control(port, net_id, "stats")
     before, waits_before = stats["clock"], stats["gate_waits"]
+    native_before, python_before = stats["native_requests"], stats["server"]["requests"]
     paced = subprocess.Popen(
         [sys.executable, "-c", _PACED, str(seconds)], stdout=subprocess.PIPE, text=True
     )
@@ -369,10 +371,13 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     reads = sum(int(r.communicate(timeout=seconds + 60)[0] or 0) for r in readers)
     stats = _control(port, net_id, "stats")
     after, waits = stats["clock"], stats["gate_waits"] - waits_before
+    native = stats["native_requests"] - native_before
+    in_python = stats["server"]["requests"] - python_before
     bare_cycles, bare_late = (int(x) for x in paced.communicate(timeout=seconds + 60)[0].split())
     cycles = after["cycles"] - before["cycles"]
     late = after["overruns"] - before["overruns"]
-    print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together; "
+    print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together, {native:,} "
+          f"answered natively, {in_python:,} in Python; "
           f"{cycles} cycles, {late} late, {waits} requests waited for an overdue cycle; "
           f"a bare paced thread meanwhile: {bare_cycles} cycles, "
           f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time)")  # fmt: skip
