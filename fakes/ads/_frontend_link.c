@@ -349,8 +349,13 @@ static PyObject *link_sendall(Link *self, PyObject *arg) {
     int failed, err = 0;
     Py_BEGIN_ALLOW_THREADS
     pthread_mutex_lock(&self->send_mu);
-    failed = send_all(self->fd, data.buf, (size_t)data.len);
-    if (failed) err = errno;
+    if (self->fd < 0) {
+        failed = 1;
+        err = EBADF;
+    } else {
+        failed = send_all(self->fd, data.buf, (size_t)data.len);
+        if (failed) err = errno;
+    }
     pthread_mutex_unlock(&self->send_mu);
     Py_END_ALLOW_THREADS
     PyBuffer_Release(&data);
@@ -358,6 +363,17 @@ static PyObject *link_sendall(Link *self, PyObject *arg) {
         errno = err;
         return PyErr_SetFromErrno(PyExc_OSError);
     }
+    Py_RETURN_NONE;
+}
+
+/* detach(): the socket is about to be closed: no send may use its descriptor any more (the
+ * number could be reused by another connection's socket). */
+static PyObject *link_detach(Link *self, PyObject *unused) {
+    Py_BEGIN_ALLOW_THREADS
+    pthread_mutex_lock(&self->send_mu);
+    self->fd = -1;
+    pthread_mutex_unlock(&self->send_mu);
+    Py_END_ALLOW_THREADS
     Py_RETURN_NONE;
 }
 
@@ -376,6 +392,7 @@ static PyObject *link_get_handle_count(Link *self, void *closure) {
 static PyMethodDef link_methods[] = {
     {"pump", (PyCFunction)link_pump, METH_NOARGS, "serve reads; return what Python serves"},
     {"sendall", (PyCFunction)link_sendall, METH_O, "send under the link's send lock"},
+    {"detach", (PyCFunction)link_detach, METH_NOARGS, "stop using the socket's descriptor"},
     {"add_handle", (PyCFunction)link_add_handle, METH_VARARGS, "handle, group, offset, size"},
     {"remove_handle", (PyCFunction)link_remove_handle, METH_O, "forget a handle"},
     {"clear_handles", (PyCFunction)link_clear_handles, METH_NOARGS, "forget every handle"},

@@ -288,6 +288,8 @@ class Connection:
             self._buffered = 0
             self.close()
             self._writer.join(2.0)
+            if link is not None:
+                link.detach()  # (a send by a writer still running fails rather than misdirects)
             with contextlib.suppress(OSError):
                 self._sock.close()
 
