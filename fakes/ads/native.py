@@ -10,7 +10,8 @@ snapshot. ``HotRanges`` decides those ranges: every range the Python path read s
 handle, by group/offset or in a sum read. Bounds: ``MAX_SLOTS`` ranges, ``MAX_SLOT_BYTES``
 together, no new range while a publish costs more than ``PUBLISH_BUDGET_NS`` of CPU time, the
 newest half dropped after eight publishes in a row over twice that, and a range not read
-natively for ``AGE_PUBLISHES`` publishes dropped until it is read again.
+natively for ``AGE_S`` (on the monotonic clock, whatever the PLC's speed) dropped until it is
+read again.
 
 ``publish`` reads them all at once (the soft PLC packs its scalars with one struct call) into
 the snapshot; the server calls it under the runtime lock at the end of every PLC cycle and after
@@ -44,7 +45,7 @@ MAX_SLOT_BYTES = 256 * 1024
 # A publish that takes longer takes no new ranges; twice as long drops the newest half (a range
 # that is not one scalar costs a few microseconds, a scalar a fraction of one).
 PUBLISH_BUDGET_NS = 100_000
-AGE_PUBLISHES = 4096  # ~4 s at 1 kHz: ranges nobody read natively meanwhile are dropped
+AGE_S = 4.0  # ranges nobody read natively for this long are dropped
 
 Key = tuple[int, int, int]  # index group, offset, length
 
@@ -112,7 +113,9 @@ class Readers(Protocol):
 class HotRanges:
     """The ranges of the native snapshot and their publishing (see the module docstring)."""
 
-    def __init__(self, front: Front, readers: Readers) -> None:
+    def __init__(
+        self, front: Front, readers: Readers, monotonic_ns: Callable[[], int] = time.monotonic_ns
+    ) -> None:
         self.front = front
         self._readers = readers
         self._keys: list[Key] = []
@@ -120,7 +123,8 @@ class HotRanges:
         self._bytes = 0
         self._changed = False
         self._read: Callable[[], bytes] | None = None
-        self._publishes = 0
+        self._now_ns = monotonic_ns
+        self._age_at_ns = monotonic_ns() + int(AGE_S * 1e9)
         self._fresh: set[Key] = set()  # added since the last ageing: kept by it once
         self.cost_ns = 0  # what the last publish took (CPU time)
         self._over = 0  # publishes in a row over twice the budget
@@ -161,9 +165,11 @@ class HotRanges:
             self._over = 0
 
     def _publish(self) -> None:
-        self._publishes += 1
-        if self._publishes % AGE_PUBLISHES == 0 and self._keys:
-            self._age()
+        now_ns = self._now_ns()
+        if now_ns >= self._age_at_ns:
+            self._age_at_ns = now_ns + int(AGE_S * 1e9)
+            if self._keys:
+                self._age()
         if self._changed:
             self.front.set_slots(self._keys)
             self._read = None

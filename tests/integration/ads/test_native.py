@@ -269,3 +269,33 @@ def test_without_the_extension_python_serves_and_says_so(
     said = capsys.readouterr()
     lines = [line for line in (said.out + said.err).splitlines() if "native front end" in line]
     assert len(lines) == 1 and "not built" in lines[0] and "pip install -e ." in lines[0]
+
+
+def test_notifications_and_native_answers_share_the_socket_whole() -> None:
+    # The writer thread's notification frames and the native answers take turns on one
+    # socket: pyads would lose its stream at the first interleaved byte.
+    service = CellService(DoubleTarget(), net_id=next_net_id(), speed=1.0)
+    with service:
+        plc = connect(service)
+        try:
+            values: list[int] = []
+
+            @plc.notification(UDINT)  # type: ignore[misc]
+            def on_sample(_handle: int, _name: str, _stamp: object, value: int) -> None:
+                values.append(value)
+
+            attr = pyads.NotificationAttrib(4, pyads.ADSTRANS_SERVERCYCLE, 0, 1)
+            notes = plc.add_device_notification("GVL_Test.nCounter", attr, on_sample)
+            assert notes is not None
+            handle = plc.get_handle("GVL_Test.nCounter")
+            before = service.server.native_requests
+            reads = [plc.read_by_name("", UDINT, handle=handle) for _ in range(3000)]
+            while len(values) < 50 and service.clock.stats.cycles < 100_000:
+                reads.append(plc.read_by_name("", UDINT, handle=handle))
+            plc.del_device_notification(*notes)
+        finally:
+            plc.close()
+        assert service.server.native_requests - before >= 3000
+    assert reads == sorted(reads) and reads[-1] > reads[0]
+    got = list(values)
+    assert len(got) >= 50 and got == list(range(got[0], got[0] + len(got)))

@@ -1,7 +1,8 @@
 """``fakes.ads.native.HotRanges``: which ranges the native snapshot holds, within its bounds.
 
 A real native ``Front`` (the extension must be built) and recording readers; the publishing
-thread's CPU time is a patched counter, so that no verdict depends on this machine's speed.
+thread's CPU time is a patched counter and the monotonic clock a hand-moved one, so that no
+verdict depends on this machine's speed.
 """
 
 from __future__ import annotations
@@ -59,10 +60,18 @@ def cpu(monkeypatch: pytest.MonkeyPatch) -> CpuTime:
     return clock
 
 
-def _ranges(readers: Readers) -> HotRanges:
+class Monotonic:
+    def __init__(self) -> None:
+        self.now_ns = 10**12
+
+    def __call__(self) -> int:
+        return self.now_ns
+
+
+def _ranges(readers: Readers, clock: Monotonic | None = None) -> HotRanges:
     front = native.front_end(NET_ID)
     assert front is not None, "the native extension is not built (pip install -e .)"
-    return HotRanges(front, readers)
+    return HotRanges(front, readers, clock if clock is not None else Monotonic())
 
 
 def test_ranges_are_held_once_each_and_up_to_the_bound(cpu: CpuTime) -> None:
@@ -123,13 +132,20 @@ def test_a_range_that_fails_is_published_alone_and_the_rest_still_are(cpu: CpuTi
 
 
 def test_ranges_nobody_reads_natively_age_out(cpu: CpuTime) -> None:
-    hot = _ranges(Readers())
+    clock = Monotonic()
+    hot = _ranges(Readers(), clock)
     hot.register(0x4040, 0, 4)
-    for _ in range(native.AGE_PUBLISHES):
+    for _ in range(10_000):  # publishes alone (a fast PLC) age nothing
         hot.publish()
+    assert len(hot) == 1
+    clock.now_ns += int(native.AGE_S * 1e9)
+    hot.publish()
     assert len(hot) == 1  # new at the first ageing: kept once
-    for _ in range(native.AGE_PUBLISHES):
-        hot.publish()
+    clock.now_ns += int(native.AGE_S * 1e9) - 1
+    hot.publish()
+    assert len(hot) == 1
+    clock.now_ns += 1
+    hot.publish()
     assert len(hot) == 0
     hot.register(0x4040, 0, 4)  # read again: held again
     assert len(hot) == 1
