@@ -283,9 +283,13 @@ static size_t link_answer(Link *l, const uint8_t *body, uint32_t len) {
     return total;
 }
 
-/* pump(): serve what can be served natively; returns the bytes from the first frame that
- * cannot (b"" at the end of the stream); OSError on a socket error. */
-static PyObject *link_pump(Link *self, PyObject *unused) {
+/* pump(unboost=False): serve what can be served natively; returns the bytes from the first
+ * frame that cannot (b"" at the end of the stream); OSError on a socket error. ``unboost``:
+ * the thread runs with a real-time boost that it must leave, which it does once it released
+ * the interpreter lock (clock.RequestBoost). */
+static PyObject *link_pump(Link *self, PyObject *args) {
+    int unboost = 0;
+    if (!PyArg_ParseTuple(args, "|p", &unboost)) return NULL;
     if (self->front == NULL) {
         PyErr_SetString(PyExc_RuntimeError, "link not initialised");
         return NULL;
@@ -293,6 +297,10 @@ static PyObject *link_pump(Link *self, PyObject *unused) {
     size_t have = 0, rest = 0;
     int err = 0, eof = 0;
     Py_BEGIN_ALLOW_THREADS
+    if (unboost) {
+        struct sched_param ordinary = {0};
+        sched_setscheduler(0, SCHED_OTHER, &ordinary); /* the nice level stays */
+    }
     for (;;) {
         ssize_t n = recv(self->fd, self->rbuf + have, RECV_BYTES - have, 0);
         if (n < 0) {
@@ -390,7 +398,7 @@ static PyObject *link_get_handle_count(Link *self, void *closure) {
 }
 
 static PyMethodDef link_methods[] = {
-    {"pump", (PyCFunction)link_pump, METH_NOARGS, "serve reads; return what Python serves"},
+    {"pump", (PyCFunction)link_pump, METH_VARARGS, "serve reads; return what Python serves"},
     {"sendall", (PyCFunction)link_sendall, METH_O, "send under the link's send lock"},
     {"detach", (PyCFunction)link_detach, METH_NOARGS, "stop using the socket's descriptor"},
     {"add_handle", (PyCFunction)link_add_handle, METH_VARARGS, "handle, group, offset, size"},

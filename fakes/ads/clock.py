@@ -30,7 +30,8 @@ far behind that it resynchronises; otherwise (and at max speed) it runs 10 nice 
 thread holds the interpreter lock (and often the runtime lock) while it serves a request in
 Python: if the OS preempted it then for a busy client process, the PLC thread would wait for it
 for a time slice. So it serves each request under ``RequestBoost``: SCHED_FIFO level 1 (below
-the PLC task) for at most ``BOOST_BUDGET_NS`` of every second, then at its nice level again.
+the PLC task) for at most ``BOOST_BUDGET_NS`` of every second, and back at its nice level only
+once it released the interpreter lock.
 """
 
 from __future__ import annotations
@@ -107,13 +108,20 @@ def raise_nice(steps: int) -> None:
 
 class RequestBoost:
     """``with boost:`` runs the calling thread at ``BOOST_PRIORITY`` (see the module docstring);
-    one per thread. Where the OS refuses the policy it stops asking."""
+    one per thread. Where the OS refuses the policy it stops asking.
+
+    The thread keeps the boost after the block until ``drop`` (call it before the thread waits
+    for input), or until the native pump drops it once it released the interpreter lock
+    (``hand_over``): a thread that lost its boost while it held that lock could be preempted
+    there by any busy process, and the PLC thread would wait for the lock meanwhile.
+    """
 
     def __init__(self, monotonic_ns: Callable[[], int] = time.monotonic_ns) -> None:
         self.allowed = hasattr(os, "sched_setscheduler")
         self.used_ns = 0  # boosted time in the current second
         self._window_ns = 0
         self._since_ns: int | None = None
+        self.boosted = False  # the policy is set (from __enter__ until drop or hand_over)
         self._now_ns = monotonic_ns
 
     def __enter__(self) -> RequestBoost:
@@ -123,22 +131,33 @@ class RequestBoost:
         if now_ns - self._window_ns >= 1_000_000_000:
             self._window_ns, self.used_ns = now_ns, 0
         if self.used_ns < BOOST_BUDGET_NS:
-            try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(BOOST_PRIORITY))
-            except OSError:
-                self.allowed = False
-            else:
-                self._since_ns = now_ns
+            if not self.boosted:
+                try:
+                    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(BOOST_PRIORITY))
+                except OSError:
+                    self.allowed = False
+                    return self
+                self.boosted = True
+            self._since_ns = now_ns
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._since_ns is None:
-            return
-        # Back to the ordinary policy; Linux keeps the thread's nice level meanwhile.
-        with contextlib.suppress(OSError):
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        self.used_ns += self._now_ns() - self._since_ns
-        self._since_ns = None
+        if self._since_ns is not None:
+            self.used_ns += self._now_ns() - self._since_ns
+            self._since_ns = None
+
+    def drop(self) -> None:
+        """Back to the ordinary policy; Linux keeps the thread's nice level meanwhile."""
+        if self.boosted:
+            self.boosted = False
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+
+    def hand_over(self) -> bool:
+        """Whether the boost is on, for the caller to drop it itself (the native pump does,
+        without the interpreter lock); it counts as dropped from now on."""
+        boosted, self.boosted = self.boosted, False
+        return boosted
 
 
 def _drop_realtime() -> None:

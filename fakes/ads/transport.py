@@ -247,13 +247,17 @@ class Connection:
         try:
             while not self._closed:
                 try:
-                    if frame_started_ns is not None and not self._wait_readable(frame_started_ns):
-                        self._stats.dropped_deadline += 1
-                        log.info("ads client frame timed out", peer=self.peer, conn=self.id)
-                        break
                     if link is not None and frame_started_ns is None:
-                        chunk = link.pump()  # between frames: the native side reads first
+                        # Between frames the native side reads first (and drops the boost).
+                        chunk = link.pump(boost.hand_over())
                     else:
+                        boost.drop()
+                        if frame_started_ns is not None and not self._wait_readable(
+                            frame_started_ns
+                        ):
+                            self._stats.dropped_deadline += 1
+                            log.info("ads client frame timed out", peer=self.peer, conn=self.id)
+                            break
                         chunk = recv(RECV_CHUNK_BYTES)
                 except (OSError, ValueError):  # ValueError: poll on a closed socket
                     break
@@ -284,6 +288,7 @@ class Connection:
                 elif frame_started_ns is None:
                     frame_started_ns = time.monotonic_ns()
         finally:
+            boost.drop()
             self._budget.change(-self._buffered)
             self._buffered = 0
             self.close()

@@ -10,7 +10,9 @@ come from the server's ``native_requests``; nothing here depends on timing.
 from __future__ import annotations
 
 import math
+import os
 import struct
+import threading
 from collections.abc import Iterator
 
 import pyads
@@ -299,3 +301,19 @@ def test_notifications_and_native_answers_share_the_socket_whole() -> None:
     assert reads == sorted(reads) and reads[-1] > reads[0]
     got = list(values)
     assert len(got) >= 50 and got == list(range(got[0], got[0] + len(got)))
+
+
+def test_no_ads_thread_keeps_a_boost_after_its_requests(
+    served: CellService, plc: pyads.Connection
+) -> None:
+    # Python-path requests run boosted to SCHED_FIFO (where the OS allows it); the native pump
+    # drops the boost as soon as it waits for the next frame.
+    handle = plc.get_handle("GVL_Test.nCounter")
+    plc.read_by_name("", UDINT, handle=handle)
+    plc.read_state()
+    plc.read_by_name("", UDINT, handle=handle)  # native: the reader is back in its pump
+    readers = [t for t in threading.enumerate() if t.name.startswith("ads-rx-")]
+    assert readers
+    for thread in readers:
+        assert thread.native_id is not None
+        assert os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER, thread.name

@@ -297,13 +297,35 @@ class Ticks:
         return self.now_ns
 
 
-def test_a_request_boost_runs_below_the_clock_and_returns(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_request_boost_runs_below_the_clock_until_dropped(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     fake = FakeOs(monkeypatch)
     boost = clock_module.RequestBoost(Ticks())
     with boost:
         assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]  # the calling thread
+    with boost:  # still boosted: nothing asked again
+        pass
+    assert len(fake.calls) == 1 and boost.boosted
+    boost.drop()
     assert fake.calls[1:] == [("sched_setscheduler", 0, os.SCHED_OTHER, 0)]
+    boost.drop()  # once only
+    assert len(fake.calls) == 2
     assert clock_module.BOOST_PRIORITY < clock_module.REALTIME_PRIORITY
+
+
+def test_a_boost_handed_over_is_not_dropped_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeOs(monkeypatch)
+    boost = clock_module.RequestBoost(Ticks())
+    assert boost.hand_over() is False
+    with boost:
+        pass
+    assert boost.hand_over() is True  # the native pump drops it, without the interpreter lock
+    boost.drop()
+    assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
+    with boost:  # asked again after the hand-over
+        pass
+    assert len(fake.calls) == 2
 
 
 def test_the_boost_keeps_to_its_budget_per_second(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -314,14 +336,17 @@ def test_the_boost_keeps_to_its_budget_per_second(monkeypatch: pytest.MonkeyPatc
     for _ in range(4):  # 4 requests of a quarter of the budget each use it up
         with boost:
             ticks.now_ns += budget_ns // 4
+        boost.drop()
     assert boost.used_ns == budget_ns
     fake.calls.clear()
     with boost:  # over budget: served at the thread's own level
         ticks.now_ns += 1000
+    boost.drop()
     assert fake.calls == []
     ticks.now_ns += 1_000_000_000  # a new second: boosted again
     with boost:
         pass
+    boost.drop()
     assert fake.calls == [
         ("sched_setscheduler", 0, os.SCHED_FIFO, 1), ("sched_setscheduler", 0, os.SCHED_OTHER, 0),
     ]  # fmt: skip
@@ -335,5 +360,6 @@ def test_a_refused_boost_is_not_asked_again(monkeypatch: pytest.MonkeyPatch) -> 
         pass
     with boost:
         pass
+    boost.drop()
     assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
-    assert not boost.allowed
+    assert not boost.allowed and not boost.boosted
