@@ -252,7 +252,14 @@ class AdsServer:
             and self.answer_delay_s <= 0
             and PORT_PLC not in self._loopback_only
         )
-        self._hot.publish()
+        try:
+            self._hot.publish()
+        except Exception:
+            # A bug must not stop the PLC task (this runs in its cycle): Python serves on.
+            self.front.set_enabled(False)
+            self._hot = self.plc.hot = None
+            self.stats.internal_errors += 1
+            log.exception("ads native snapshot failed; every request is served in Python")
 
     def after_cycle(self, plc_time_ns: int) -> Deferred | None:
         """Sample notifications at a cycle boundary; the caller holds ``lock``.

@@ -317,3 +317,24 @@ def test_no_ads_thread_keeps_a_boost_after_its_requests(
     for thread in readers:
         assert thread.native_id is not None
         assert os.sched_getscheduler(thread.native_id) == os.SCHED_OTHER, thread.name
+
+
+def test_a_failing_snapshot_leaves_python_serving(
+    served: CellService, plc: pyads.Connection
+) -> None:
+    handle = plc.get_handle("GVL_Test.nCounter")
+    plc.read_by_name("", UDINT, handle=handle)
+    hot = served.server.plc.hot
+    assert hot is not None
+
+    def broken() -> None:
+        raise RuntimeError("a reader bug")
+
+    hot.publish = broken  # type: ignore[method-assign]
+    served.advance(3)  # the cycle survives it
+    before = served.server.native_requests
+    assert plc.read_by_name("", UDINT, handle=handle) == 3
+    assert served.server.native_requests == before
+    assert served.server.stats.internal_errors == 1
+    served.advance(1)
+    assert plc.read_by_name("", UDINT, handle=handle) == 4
