@@ -32,7 +32,9 @@ STATUS_ERROR = 1 << 31  # error summary
 STATUS_SATURATION = 1 << 17  # saturation or A/D error
 STATUS_CORRUPT = STATUS_ERROR | (1 << 18)  # what an injected status fault reports by default
 _U32 = 1 << 32
-_NOISE_BLOCK = 6 * 2048  # normal deviates drawn per refill: amortises the generator call
+# normal deviates drawn per refill: amortises the generator call, small enough that a refill
+# (~40 us) never makes a real-time PLC cycle late; the stream is the same for any block size
+_NOISE_BLOCK = 6 * 256
 
 
 class SensorFault(enum.Enum):

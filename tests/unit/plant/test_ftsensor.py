@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import statistics
 
+import numpy as np
 import pytest
 
 from fakes.plant.ftsensor import FtSensor, SensorParams
@@ -45,6 +46,21 @@ def test_noise_statistics_and_reproducibility() -> None:
     other.step(0.001, (0.0, 0.0, 10.0))
     assert again.reading.fz / CPF == fz[0]
     assert other.reading.fz / CPF != fz[0]
+
+
+def test_the_noise_is_the_seeded_generator_s_stream_sample_after_sample() -> None:
+    """Sample k's noise is row k of one draw of standard normals from the seeded generator
+    (fx, fy, fz, tx, ty, tz per row), whatever block size the sensor draws them in: a run
+    reads the same noise however it is cut into refills. fz carries sigma 0.15 N on 10 N."""
+    s = FtSensor(SensorParams(seed=11))
+    rows = np.random.default_rng(11).standard_normal((3000, 6))
+    tool_weight_n = SensorParams().tool_mass_kg * STANDARD_GRAVITY_M_PER_S2
+    bias_z = SensorParams().bias_n[2]
+    for k in range(3000):
+        s.step(0.001, (0.0, 0.0, 10.0))
+        if k in (0, 255, 256, 2047, 2048, 2999):
+            expected = 10.0 + 0.15 * rows[k, 2] + bias_z - tool_weight_n
+            assert s.reading.fz == round(expected * CPF), k
 
 
 @pytest.mark.parametrize(
