@@ -1,4 +1,5 @@
-"""The one native part: the fake ADS target's front end (fakes/ads/_frontend.c, _frontend_link.c).
+"""The part compiled at install: the fake ADS target's front end (fakes/ads/_frontend.c,
+_frontend_link.c). (The soft PLC's native backend compiles a program when it first loads it.)
 
 Optional: where it does not build, the install goes on and the target serves every request in
 Python (fakes.ads.native says so in one log line).
