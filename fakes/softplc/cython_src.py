@@ -25,7 +25,7 @@ from fakes.softplc.model import (
 )
 from fakes.softplc.typesys import is_fb, unalias
 
-FORMAT = "3"  # bump when the translation below changes: old modules are never loaded again
+FORMAT = "4"  # bump when the translation below changes: old modules are never loaded again
 
 _DIRECTIVES = (
     "# cython: language_level=3, binding=False, nonecheck=True, boundscheck=True, "
@@ -84,28 +84,6 @@ cdef object _ix(object i, object lo, object hi):
         return i - lo
     raise _PlcRuntimeError(f"array index {i} outside {lo}..{hi}")
 
-def _run_cycles(rt, long cycles):
-    """Runtime.run's loop (see there), compiled: the same statements in the same order."""
-    tasks = rt._tasks
-    tick = rt._tick_ns
-    info = rt._task_info
-    for _ in range(cycles):
-        now = rt.time_ns
-        rt.task_start_ns = now
-        for index, period, _cfg, bodies in tasks:
-            if now % period:
-                continue
-            rt.current_task_index = index
-            ti = info[index - 1]
-            ti.CycleCount = (ti.CycleCount + 1) & 0xFFFFFFFF
-            ti.FirstCycle = ti.CycleCount == 1
-            ti.DcTaskTime = now // 100
-            for body in bodies:
-                body()
-            ti.FirstCycle = False
-        rt.time_ns = now + tick
-        rt.cycle_count += 1
-
 cdef object _round_half_away(double x):
     cdef double a, r
     if _c_isnan(x) or _c_isinf(x):
@@ -116,6 +94,17 @@ cdef object _round_half_away(double x):
         r += 1.0
     return int(r) if x >= 0 else -int(r)
 '''
+
+
+def _run_loop() -> list[str]:
+    """Runtime.run's loop, compiled: runtime.run_cycles itself, as ``_run_cycles``."""
+    import inspect
+
+    from fakes.softplc import runtime
+
+    lines = inspect.getsource(runtime.run_cycles).splitlines()
+    assert lines[0] == "def run_cycles(rt: Runtime, cycles: int) -> None:", lines[0]
+    return ["def _run_cycles(rt, long cycles):", *lines[1:]]
 
 
 def _ctype(d: Any, classes: dict[str, Any], extended: set[str]) -> str:
@@ -205,7 +194,7 @@ def cython_source(
     """The Cython translation of a generated module and the ST location of each of its lines."""
     from fakes.softplc.exprs import py_attr
 
-    out: list[str] = [_DIRECTIVES, *_PRELUDE.splitlines()]
+    out: list[str] = [_DIRECTIVES, *_PRELUDE.splitlines(), *_run_loop(), ""]
     out_locs: list[SourceLocation | None] = [None] * len(out)
     extended = {base.lower() for base, _items in classes.values() if base and base.startswith("S_")}
     float_arrays: dict[str, set[str]] = {}  # class -> its (and its bases') REAL/LREAL arrays

@@ -58,29 +58,8 @@ class Runtime:
 
     def run(self, cycles: int = 1) -> None:
         """Run ``cycles`` base ticks; a task runs on the ticks that are multiples of its period."""
-        tasks = self._tasks
-        tick = self._tick_ns
-        info = self._task_info
         try:
-            if self._native_run is not None:  # the same loop, compiled (native.py)
-                self._native_run(self, cycles)
-                return
-            for _ in range(cycles):
-                now = self.time_ns
-                self.task_start_ns = now
-                for index, period, _cfg, bodies in tasks:
-                    if now % period:
-                        continue
-                    self.current_task_index = index
-                    ti = info[index - 1]
-                    ti.CycleCount = (ti.CycleCount + 1) & 0xFFFFFFFF
-                    ti.FirstCycle = ti.CycleCount == 1
-                    ti.DcTaskTime = now // 100
-                    for body in bodies:
-                        body()
-                    ti.FirstCycle = False
-                self.time_ns = now + tick
-                self.cycle_count += 1
+            (self._native_run or run_cycles)(self, cycles)
         except PlcRuntimeError as exc:
             raise self._locate(exc, str(exc)) from exc
         except (ArithmeticError, IndexError, AttributeError, TypeError, ValueError) as exc:
@@ -155,6 +134,30 @@ def select_backend(backend: str | None) -> str:
             f"use one of {', '.join(BACKENDS)} (argument backend= or $SOFTPLC_BACKEND)",
         )
     return name.lower()
+
+
+def run_cycles(rt: Runtime, cycles: int) -> None:
+    """``cycles`` base ticks of ``rt`` (Runtime.run's loop). The native backend compiles this
+    same function into its module (cython_src.py takes its source)."""
+    tasks = rt._tasks
+    tick = rt._tick_ns
+    info = rt._task_info
+    for _ in range(cycles):
+        now = rt.time_ns
+        rt.task_start_ns = now
+        for index, period, _cfg, bodies in tasks:
+            if now % period:
+                continue
+            rt.current_task_index = index
+            ti = info[index - 1]
+            ti.CycleCount = (ti.CycleCount + 1) & 0xFFFFFFFF
+            ti.FirstCycle = ti.CycleCount == 1
+            ti.DcTaskTime = now // 100
+            for body in bodies:
+                body()
+            ti.FirstCycle = False
+        rt.time_ns = now + tick
+        rt.cycle_count += 1
 
 
 def _system_info_unit(tasks: list[TaskConfig]) -> SourceUnit:
