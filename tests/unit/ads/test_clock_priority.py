@@ -362,4 +362,74 @@ def test_a_refused_boost_is_not_asked_again(monkeypatch: pytest.MonkeyPatch) -> 
         pass
     boost.drop()
     assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
-    assert not boost.allowed and not boost.boosted
+    assert boost.allowed is False and boost.boosted is False
+
+
+def test_a_dropped_boost_has_nothing_to_hand_over(monkeypatch: pytest.MonkeyPatch) -> None:
+    FakeOs(monkeypatch)
+    boost = clock_module.RequestBoost(Ticks())
+    with boost:
+        pass
+    boost.drop()
+    assert boost.hand_over() is False  # the pump must not drop it a second time
+
+
+def test_a_refused_drop_leaves_the_thread_serving(monkeypatch: pytest.MonkeyPatch) -> None:
+    calls: list[int] = []
+
+    def sched_setscheduler(who: int, policy: int, param: os.sched_param) -> None:
+        calls.append(policy)
+        if policy == os.SCHED_OTHER:  # e.g. a container that lets a thread up, not back down
+            raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", sched_setscheduler)
+    boost = clock_module.RequestBoost(Ticks())
+    with boost:
+        pass
+    boost.drop()  # no exception: the request is still answered
+    assert calls == [os.SCHED_FIFO, os.SCHED_OTHER] and boost.boosted is False
+
+
+def test_the_budget_second_starts_at_the_first_boost_and_lasts_1_s(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    fake = FakeOs(monkeypatch)
+    ticks = Ticks()
+    ticks.now_ns = 0  # a monotonic clock that starts with the thread
+    boost = clock_module.RequestBoost(ticks)
+    budget_ns = clock_module.BOOST_BUDGET_NS
+    assert budget_ns == 100_000_000  # 100 ms of every second (the module docstring)
+    for _ in range(4):
+        with boost:
+            ticks.now_ns += budget_ns // 4
+        boost.drop()
+    assert boost.used_ns == budget_ns  # counted from nothing
+    fake.calls.clear()
+    ticks.now_ns = 1_000_000_000 - 1  # the last nanosecond of that second: over budget still
+    with boost:
+        pass
+    assert fake.calls == []
+    ticks.now_ns = 1_000_000_000  # the next second: a new budget
+    with boost:
+        ticks.now_ns += 1000
+    assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
+    assert boost.used_ns == 1000
+
+
+def test_the_budget_second_counts_from_a_late_first_boost(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeOs(monkeypatch)
+    ticks = Ticks()  # 1000 s after boot
+    start_ns = ticks.now_ns
+    boost = clock_module.RequestBoost(ticks)
+    with boost:
+        ticks.now_ns += clock_module.BOOST_BUDGET_NS  # one long request uses it all
+    boost.drop()
+    fake.calls.clear()
+    ticks.now_ns = start_ns + 1_000_000_000 - 1
+    with boost:
+        pass
+    assert fake.calls == []
+    ticks.now_ns = start_ns + 1_000_000_000
+    with boost:
+        pass
+    assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]
