@@ -332,6 +332,17 @@ class CountAfterPlc(BytesPlc):
         return answer
 
 
+def _read_counts_5_to_16_late(plc: CountAfterPlc | LateBytesPlc) -> tuple[SampleStream, np.ndarray]:
+    """Counts 0..4 read, then counts 5..16 in a read whose answer `plc` delays (armed)."""
+    stream = SampleStream(plc, TABLE)
+    stream.start()
+    plc.step(5)
+    stream.poll()
+    plc.step(12)
+    plc.armed = True
+    return stream, stream.poll()
+
+
 @pytest.mark.parametrize(
     ("ahead", "dropped"),
     [(UDINT // 2 - 1, 12), (UDINT // 2, 0), (UDINT // 3 + 10, 12), (UDINT - 1, 0)],
@@ -343,13 +354,7 @@ def test_a_count_after_the_ring_half_the_modulus_past_it_is_a_count_gone_back(
     the batch's first slot (5 + 16): less than 2^31 is a PLC that has written on (every row of
     the batch rewritten), 2^31 or more is the count gone backwards (a restart), not a loss."""
     plc = CountAfterPlc(count_after=(5 + RING_SIZE + ahead) % UDINT, cycle=300)
-    stream = SampleStream(plc, TABLE)
-    stream.start()
-    plc.step(5)
-    stream.poll()
-    plc.step(12)
-    plc.armed = True
-    rows = stream.poll()
+    stream, rows = _read_counts_5_to_16_late(plc)
     assert len(rows) == 12 - dropped
     assert stream.lost == dropped
     assert stream.gaps == ([Gap(12, 305, "overwritten while read")] if dropped else [])
@@ -362,13 +367,7 @@ def test_a_late_answer_just_at_a_whole_ring_drops_exactly_the_rewritten_rows(
     """Counts 5..16 read, the count then at 17 + `during`: count k's slot holds k + 16 once the
     count passes k + 16, so 4 more samples rewrite nothing, 5 rewrite count 5's slot, 6 two."""
     plc = LateBytesPlc(during, cycle=700)
-    stream = SampleStream(plc, TABLE)
-    stream.start()
-    plc.step(5)
-    stream.poll()
-    plc.step(12)
-    plc.armed = True
-    rows = stream.poll()
+    stream, rows = _read_counts_5_to_16_late(plc)
     assert rows["cycle"].tolist() == list(range(705 + lost, 717))
     assert stream.lost == lost
     assert stream.gaps == ([Gap(lost, 705, "overwritten while read")] if lost else [])
