@@ -170,6 +170,7 @@ def _log_to_stderr() -> None:
 
 
 def serve(args: argparse.Namespace) -> int:
+    from fakes.ads.native import poll_window_ns
     from fakes.serve import CellService
 
     try:
@@ -183,7 +184,8 @@ def serve(args: argparse.Namespace) -> int:
             allow_remote=args.allow_remote or None,
         )
         options.check_bind()
-    except OptionsError as exc:
+        poll_window_ns()  # a malformed CELLCTL_ADS_POLL_US is told before the program loads
+    except (OptionsError, ValueError) as exc:
         raise UserError(str(exc)) from exc
     if options.allow_remote:
         print(

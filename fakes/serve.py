@@ -287,6 +287,7 @@ class CellService:
             "clock": asdict(self.clock.stats),
             "server": asdict(self.server.stats),
             "native_requests": self.server.native_requests,  # answered without the interpreter
+            "native_polls": list(self.server.native_polls),  # polls for a next request, hits
             "transport": asdict(self.server.transport_stats),
             "notifications": asdict(self.server.plc.notifications.stats),
             "connections": self.server.connection_count(),

@@ -41,7 +41,15 @@ static int front_init(Front *self, PyObject *args, PyObject *kw) {
 static PyObject *front_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
     Front *self = (Front *)type->tp_alloc(type, 0);
     if (self == NULL) return NULL;
-    pthread_mutex_init(&self->mu, NULL);
+    /* Priority inheritance: the PLC thread (real-time) publishes under this mutex; a reader
+     * thread the OS preempted while holding it then runs at the PLC's priority until it lets
+     * go, instead of keeping the PLC cycle (and the interpreter lock it holds) waiting for a
+     * time slice among busy clients. */
+    pthread_mutexattr_t attr;
+    pthread_mutexattr_init(&attr);
+    pthread_mutexattr_setprotocol(&attr, PTHREAD_PRIO_INHERIT);
+    pthread_mutex_init(&self->mu, &attr);
+    pthread_mutexattr_destroy(&attr);
     return (PyObject *)self;
 }
 
@@ -200,6 +208,18 @@ static PyObject *front_set_enabled(Front *self, PyObject *arg) {
     Py_RETURN_NONE;
 }
 
+/* set_poll(ns): how long a link polls its socket for a client's next request (0: never). */
+static PyObject *front_set_poll(Front *self, PyObject *arg) {
+    long long ns = PyLong_AsLongLong(arg);
+    if (ns == -1 && PyErr_Occurred()) return NULL;
+    if (ns < 0 || ns > 10000000) {
+        PyErr_SetString(PyExc_ValueError, "a poll window is 0 to 10 ms");
+        return NULL;
+    }
+    __atomic_store_n(&self->poll_ns, (int64_t)ns, __ATOMIC_RELAXED);
+    Py_RETURN_NONE;
+}
+
 static PyObject *front_bump_routes(Front *self, PyObject *unused) {
     pthread_mutex_lock(&self->mu);
     self->routes_version++;
@@ -215,6 +235,18 @@ static PyObject *front_get_routes_version(Front *self, void *closure) {
     return PyLong_FromUnsignedLongLong(self->routes_version);
 }
 
+static PyObject *front_get_polls(Front *self, void *closure) {
+    return PyLong_FromUnsignedLongLong(__atomic_load_n(&self->polls, __ATOMIC_RELAXED));
+}
+
+static PyObject *front_get_poll_hits(Front *self, void *closure) {
+    return PyLong_FromUnsignedLongLong(__atomic_load_n(&self->poll_hits, __ATOMIC_RELAXED));
+}
+
+static PyObject *front_get_poll_ns(Front *self, void *closure) {
+    return PyLong_FromLongLong(__atomic_load_n(&self->poll_ns, __ATOMIC_RELAXED));
+}
+
 static PyObject *front_get_enabled(Front *self, void *closure) {
     return PyBool_FromLong(self->enabled);
 }
@@ -225,6 +257,7 @@ static PyMethodDef front_methods[] = {
     {"take_hits", (PyCFunction)front_take_hits, METH_NOARGS, "reads served per slot"},
     {"set_enabled", (PyCFunction)front_set_enabled, METH_O, "serve port 851 natively or not"},
     {"bump_routes", (PyCFunction)front_bump_routes, METH_NOARGS, "forget routed sources"},
+    {"set_poll", (PyCFunction)front_set_poll, METH_O, "poll window for a client's next request (ns)"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -232,6 +265,9 @@ static PyGetSetDef front_getset[] = {
     {"served", (getter)front_get_served, NULL, "requests answered natively", NULL},
     {"routes_version", (getter)front_get_routes_version, NULL, "route table changes", NULL},
     {"enabled", (getter)front_get_enabled, NULL, "whether port 851 is served natively", NULL},
+    {"polls", (getter)front_get_polls, NULL, "times a link polled for a next request", NULL},
+    {"poll_hits", (getter)front_get_poll_hits, NULL, "requests that came while polling", NULL},
+    {"poll_ns", (getter)front_get_poll_ns, NULL, "the poll window (ns)", NULL},
     {NULL, NULL, NULL, NULL, NULL},
 };
 

@@ -70,6 +70,11 @@ typedef struct {
     uint8_t *snap;
     size_t snap_len;
     unsigned long long served;
+    /* Polling (see _frontend_link.c, poll_next): the window, whether a link polls now (at
+     * most one at a time), and counters. Atomics, not under mu. */
+    int64_t poll_ns;
+    int polling;
+    unsigned long long polls, poll_hits;
 } Front;
 
 extern PyTypeObject FrontType;

@@ -25,6 +25,8 @@ typedef struct {
     size_t wcap;
     unsigned long long frames;
     long long last_frame_ns;
+    int64_t answered_ns; /* when the last native answer went out (0: none yet) */
+    int64_t gap_ns;      /* from that answer to the client's next bytes */
 } Link;
 
 static PyObject *link_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
@@ -32,6 +34,7 @@ static PyObject *link_new(PyTypeObject *type, PyObject *args, PyObject *kw) {
     if (self == NULL) return NULL;
     pthread_mutex_init(&self->send_mu, NULL);
     self->fd = -1;
+    self->gap_ns = INT64_MAX;
     return (PyObject *)self;
 }
 
@@ -283,6 +286,36 @@ static size_t link_answer(Link *l, const uint8_t *body, uint32_t len) {
     return total;
 }
 
+/* Polling for the next request. On a virtual machine an idle core halts, and waking it for a
+ * client's next request costs tens of microseconds, more than serving it: a link whose client
+ * sent its last request within the poll window of the answer before (a client reading back to
+ * back) polls the socket for that long after answering, yielding the core at every try to any
+ * thread that wants it. One link polls at a time (the others wait in recv as usual), so a flood
+ * of clients costs at most one core's spare time. Returns what recv returned, or -2 when the
+ * window passed (or the link does not poll): the caller then waits in recv. */
+static ssize_t poll_next(Link *self, uint8_t *buf, size_t len) {
+    Front *f = self->front;
+    int64_t window = __atomic_load_n(&f->poll_ns, __ATOMIC_RELAXED);
+    if (window <= 0 || self->answered_ns == 0 || self->gap_ns >= window) return -2;
+    int64_t until = self->answered_ns + window;
+    if (monotonic_ns() >= until) return -2; /* (an answer of the Python path came between) */
+    if (__atomic_exchange_n(&f->polling, 1, __ATOMIC_ACQUIRE)) return -2;
+    __atomic_add_fetch(&f->polls, 1, __ATOMIC_RELAXED);
+    ssize_t n;
+    for (;;) {
+        n = recv(self->fd, buf, len, MSG_DONTWAIT);
+        if (n >= 0 || (errno != EAGAIN && errno != EWOULDBLOCK && errno != EINTR)) break;
+        if (monotonic_ns() >= until) {
+            n = -2;
+            break;
+        }
+        sched_yield();
+    }
+    __atomic_store_n(&f->polling, 0, __ATOMIC_RELEASE);
+    if (n > 0) __atomic_add_fetch(&f->poll_hits, 1, __ATOMIC_RELAXED);
+    return n;
+}
+
 /* pump(unboost=False): serve what can be served natively; returns the bytes from the first
  * frame that cannot (b"" at the end of the stream); OSError on a socket error. ``unboost``:
  * the thread runs with a real-time boost that it must leave, which it does once it released
@@ -302,7 +335,9 @@ static PyObject *link_pump(Link *self, PyObject *args) {
         sched_setscheduler(0, SCHED_OTHER, &ordinary); /* the nice level stays */
     }
     for (;;) {
-        ssize_t n = recv(self->fd, self->rbuf + have, RECV_BYTES - have, 0);
+        ssize_t n = poll_next(self, self->rbuf + have, RECV_BYTES - have);
+        if (n == -2) n = recv(self->fd, self->rbuf + have, RECV_BYTES - have, 0);
+        if (n > 0 && self->answered_ns != 0) self->gap_ns = monotonic_ns() - self->answered_ns;
         if (n < 0) {
             if (errno == EINTR) continue;
             err = errno;
@@ -331,7 +366,7 @@ static PyObject *link_pump(Link *self, PyObject *args) {
             }
             pos += TCP_HEADER + flen;
             self->frames++;
-            self->last_frame_ns = monotonic_ns();
+            self->last_frame_ns = self->answered_ns = monotonic_ns();
         }
         if (err) break;
         if (pos < have) {

@@ -19,6 +19,13 @@ every request that may have changed the image or the target's state, before that
 answered. So a native read returns the image as it was when the runtime lock was last released:
 between two cycles, never torn, and after any write whose answer the client has.
 
+Polling: a link whose client sends its next request within ``POLL_NS`` of the last native
+answer (a client reading back to back) polls its socket that long after each answer instead of
+sleeping in recv, one link at a time, yielding its core at every try: on a virtual machine
+waking a halted core for each request costs more than serving it (a pyads client reading by
+handle on an idle 2-core VM: about 9 000 reads/s sleeping, 14 000-17 000 polling).
+``CELLCTL_ADS_POLL_US`` sets the window in microseconds (0: never poll).
+
 Without the extension (or with ``CELLCTL_ADS_NATIVE=0``) ``front_end`` returns None, with one
 log line, and the server serves every request in Python.
 """
@@ -40,6 +47,9 @@ if TYPE_CHECKING:
 log = structlog.get_logger(__name__)
 
 ENV_SWITCH = "CELLCTL_ADS_NATIVE"  # "0": serve every request in Python
+ENV_POLL = "CELLCTL_ADS_POLL_US"  # the poll window in microseconds, "0": never poll
+POLL_NS = 150_000  # longer than a flat-out pyads client's gap between answer and next request
+MAX_POLL_US = 10_000
 MAX_SLOTS = 256  # each costs PLC time at every publish: a bound on the cycle's overhead
 MAX_SLOT_BYTES = 256 * 1024
 # A publish that takes longer takes no new ranges; twice as long drops the newest half (a range
@@ -56,6 +66,9 @@ class Front(Protocol):
     served: int
     routes_version: int
     enabled: bool
+    polls: int  # times a link polled for its client's next request
+    poll_hits: int  # requests that came while it polled
+    poll_ns: int
 
     def set_slots(self, keys: Sequence[Key]) -> None: ...
 
@@ -66,6 +79,8 @@ class Front(Protocol):
     def set_enabled(self, on: bool) -> None: ...
 
     def bump_routes(self) -> None: ...
+
+    def set_poll(self, ns: int) -> None: ...
 
 
 def _load() -> tuple[Any, str | None]:
@@ -90,11 +105,26 @@ def front_end(net_id: bytes) -> Front | None:
         reason = f"not built ({_IMPORT_ERROR}; `pip install -e .` builds it with a C compiler)"
     else:
         front: Front = _EXTENSION.Front(net_id)
+        front.set_poll(poll_window_ns())
         return front
     if not _told:
         _told = True
         log.warning(f"ads native front end off: {reason}; every request is served in Python")
     return None
+
+
+def poll_window_ns() -> int:
+    """``POLL_NS``, or ``CELLCTL_ADS_POLL_US`` when set (ValueError naming it when it is not a
+    whole number of microseconds from 0 to ``MAX_POLL_US``)."""
+    text = os.environ.get(ENV_POLL, "").strip()
+    if not text:
+        return POLL_NS
+    if not text.isdigit() or int(text) > MAX_POLL_US:
+        raise ValueError(
+            f"{ENV_POLL}={text!r}: give the poll window in whole microseconds, 0 to {MAX_POLL_US}"
+            " (0: never poll)"
+        )
+    return int(text) * 1000
 
 
 def new_link(front: Front, fd: int, max_frame_bytes: int) -> Any:

@@ -243,6 +243,11 @@ class AdsServer:
         """Requests the native front end answered (0 without one)."""
         return 0 if self.front is None else int(self.front.served)
 
+    @property
+    def native_polls(self) -> tuple[int, int]:
+        """(times a link polled for its client's next request, requests that came meanwhile)."""
+        return (0, 0) if self.front is None else (int(self.front.polls), int(self.front.poll_hits))
+
     def publish(self) -> None:
         """Refresh the native front end's snapshot and conditions; the caller holds ``lock``."""
         if self._hot is None or self.front is None:

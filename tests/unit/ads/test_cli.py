@@ -86,3 +86,12 @@ def test_allow_remote_warns_and_keeps_the_listening_line() -> None:
         _, err = proc.communicate(timeout=60)
     assert re.fullmatch(r"listening 127\.0\.0\.1:\d+ net-id 5\.3\.3\.3\.1\.1", line), line
     assert "WARNING: --allow-remote: listening on 127.0.0.1" in err
+
+
+@pytest.mark.parametrize("value", ["abc", "-5", "1.5", "20000"])
+def test_a_malformed_poll_window_is_told_before_the_program_loads(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, value: str
+) -> None:
+    monkeypatch.setenv("CELLCTL_ADS_POLL_US", value)
+    line = _one_line_error(capsys, ["serve", "--project", "/nonexistent/x.plcproj"])
+    assert "CELLCTL_ADS_POLL_US" in line and repr(value) in line and "0 to 10000" in line
