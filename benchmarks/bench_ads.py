@@ -10,10 +10,13 @@ figure.
    by handle and sum reads of 50 variables per second and their ratio (goals >= 1.5 and >= 1.0);
    then the PLC's on-time cycles with 10 clients reading as fast as they can (goal >= 99.9 %)
    beside those of a bare paced thread in another process meanwhile (the machine's own share),
-   and its cycle rate while one connection asks for 10 000 subscriptions. Also the servers' CPU
-   time per request (beyond the fake's idle PLC work), which a loaded machine disturbs less
-   than the rates, and the load average. The fake answers these reads with its native front end
-   (``fakes.ads.native``) where it is built; ``CELLCTL_ADS_NATIVE=0`` measures its Python path.
+   the PLC's late cycles that began late apart from those that ran long, and its cycle rate
+   while one connection asks for 10 000 subscriptions. Also the servers' CPU time per request
+   (beyond the fake's idle PLC work), which a loaded machine disturbs less than the rates, and
+   the load average. The fake answers these reads with its native front end
+   (``fakes.ads.native``) where it is built, polling for a client's next request;
+   ``CELLCTL_ADS_POLL_US=0`` measures it without polling, ``CELLCTL_ADS_NATIVE=0`` its Python
+   path.
 
 1. Round trips: an in-process server on the double image (stepped clock, so the PLC never holds
    the lock), pyads reading one UDINT by handle in a loop; also writes by handle and sum reads.
@@ -48,6 +51,7 @@ from fakes.serve import CellService  # noqa: E402
 from tests.integration.ads.conftest import DoubleTarget  # noqa: E402
 
 FIXTURE = REPO / "tests" / "integration" / "ads" / "plc_fixture" / "AdsFixture.plcproj"
+STALL_NS = 500_000  # a cycle that begins this late was held off its core (or the GIL)
 QUIET_VARIABLE = "GVL_Ads.nSampleBufferSize"  # set once at start: on-change never fires
 START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s for the cell
 
@@ -338,14 +342,17 @@ try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
 except OSError:
     pass
-start, k, late = time.monotonic_ns(), 0, 0
+start, k, late, stalls = time.monotonic_ns(), 0, 0, 0
 while k * period_ns < seconds * 1e9:
+    due = start + k * period_ns
     now = time.monotonic_ns()
-    if now < start + k * period_ns:
-        time.sleep((start + k * period_ns - now) / 1e9)
+    if now < due:
+        time.sleep((due - now) / 1e9)
+    woke = time.monotonic_ns()
+    stalls += woke - due >= 500_000  # the machine held a real-time thread off its core
     k += 1
-    late += time.monotonic_ns() > start + k * period_ns
-print(k, late)
+    late += woke > start + k * period_ns
+print(k, late, stalls)
 """
 
 
@@ -356,6 +363,8 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     stats = _control(port, net_id, "stats")
     before, waits_before = stats["clock"], stats["gate_waits"]
     native_before, python_before = stats["native_requests"], stats["server"]["requests"]
+    polls_before = stats["native_polls"]
+    start_ns = time.monotonic_ns()
     paced = subprocess.Popen(
         [sys.executable, "-c", _PACED, str(seconds)], stdout=subprocess.PIPE, text=True
     )
@@ -373,14 +382,25 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     after, waits = stats["clock"], stats["gate_waits"] - waits_before
     native = stats["native_requests"] - native_before
     in_python = stats["server"]["requests"] - python_before
-    bare_cycles, bare_late = (int(x) for x in paced.communicate(timeout=seconds + 60)[0].split())
+    polls = [a - b for a, b in zip(stats["native_polls"], polls_before, strict=True)]
+    overruns = _control(port, net_id, "overruns")
+    bare = paced.communicate(timeout=seconds + 60)[0].split()
+    bare_cycles, bare_late = int(bare[0]), int(bare[1])
+    stalls = int(bare[2])
     cycles = after["cycles"] - before["cycles"]
     late = after["overruns"] - before["overruns"]
+    # The PLC's late cycles that began 0.5 ms or more after their time (held off the core or
+    # the interpreter lock), the others ran long.
+    recent = [o for o in overruns if o[0] >= start_ns][-late:] if late else []
+    held_off = sum(1 for due, began, _ in recent if began - due >= STALL_NS)
     print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together, {native:,} "
-          f"answered natively, {in_python:,} in Python; "
-          f"{cycles} cycles, {late} late, {waits} requests waited for an overdue cycle; "
-          f"a bare paced thread meanwhile: {bare_cycles} cycles, "
-          f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time)")  # fmt: skip
+          f"answered natively ({polls[1]:,} while polling, {polls[0]:,} polls), "
+          f"{in_python:,} in Python; {cycles} cycles, {late} late, {waits} requests waited "
+          f"for an overdue cycle; a bare paced thread meanwhile: {bare_cycles} cycles, "
+          f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time, "
+          f"woken 0.5 ms late or more {stalls} times; of the PLC's {len(recent)} late cycles "
+          f"logged, {held_off} began 0.5 ms late or more, {len(recent) - held_off} ran "
+          f"long)")  # fmt: skip
     return 1.0 - late / max(cycles, 1)
 
 

@@ -14,8 +14,9 @@ booted instead of the configured project when it does. A TwinCAT restart over AD
 10000: write_control RECONFIG, then RESET) compiles and runs the boot folder's sources, as
 ``cellctl deploy`` does it; sources that do not load are refused and the old program runs on.
 ``inject`` sends one control command (drop, delay MS, freeze-sensor, corrupt-sensor, drive-fault
-AXIS, shift-surface MM, estop, clear-faults, step N, stats, state, fail-write N, fail-rename N)
-and prints its JSON answer.
+AXIS, shift-surface MM, estop, clear-faults, step N, stats, overruns, state, fail-write N,
+fail-rename N) and prints its JSON answer; ``overruns`` lists the PLC task's latest late cycles
+as [due, began, ended] on the machine's monotonic clock (ns).
 
 Routes (``--route``, ``ads.routes``) make the target serve the listed clients only, as a TwinCAT
 router does; without any, loopback clients are served. Binding another address than loopback
@@ -59,6 +60,7 @@ INJECT_ARGS: dict[str, str | None] = {
     "clear-faults": None,
     "step": "cycles",
     "stats": None,
+    "overruns": None,
     "state": None,
     "fail-write": "count",
     "fail-rename": "count",

@@ -309,6 +309,7 @@ class CellService:
         register("delay", self._cmd_delay)
         register("step", self._cmd_step)
         register("stats", lambda _: self.stats())
+        register("overruns", lambda _: [list(o) for o in self.clock.overrun_log])
         register("state", self._cmd_state)
         register("fail-write", self._file_fault("write"))
         register("fail-rename", self._file_fault("rename"))

@@ -36,6 +36,7 @@ once it released the interpreter lock.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import math
 import os
@@ -50,6 +51,7 @@ GATE_SLACK_PERIODS = 0.25  # a cycle not started this long after its start is ov
 
 PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
 MAX_MODE_YIELD_NS = 500_000  # max speed lets ADS requests in at least every 0.5 ms
+OVERRUN_LOG = 256  # the latest overruns a paced clock keeps (``CycleClock.overrun_log``)
 
 
 def parse_speed(text: str) -> float | None:
@@ -245,6 +247,12 @@ class CycleClock:
         self._thread: threading.Thread | None = None
         self.error: BaseException | None = None
         self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
+        # The latest overruns of a paced clock: (when the cycle was due, began, ended) on the
+        # monotonic clock: one that began late was held off its core (or the interpreter lock),
+        # one that began on time ran long.
+        self.overrun_log: collections.deque[tuple[int, int, int]] = collections.deque(
+            maxlen=OVERRUN_LOG
+        )
 
     @property
     def stepped(self) -> bool:
@@ -320,7 +328,9 @@ class CycleClock:
                 # One sleep, no spinning: it overshoots by ~0.1 ms, far inside the 1 ms budget,
                 # and a spin would take the interpreter from the ADS threads serving clients.
                 self._sleep((due_ns - now_ns) / 1e9)
+                began_ns = self._now_ns()
             else:
+                began_ns = now_ns
                 lateness_ns = now_ns - due_ns
                 self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
                 if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
@@ -333,5 +343,7 @@ class CycleClock:
             k += 1
             next_due_ns = start_ns + k * wall_period_ns
             gate.ran(next_due_ns + slack_ns)
-            if self._now_ns() > next_due_ns:
+            end_ns = self._now_ns()
+            if end_ns > next_due_ns:
                 self.stats.overruns += 1
+                self.overrun_log.append((due_ns, began_ns, end_ns))

@@ -148,6 +148,9 @@ def test_control_port_commands(served: CellService) -> None:
         assert control.call("delay", ms=0) == 0
         assert control.call("state")["system"] == "RUN"
         assert control.call("stats")["service_cycles"] == 25
+        assert control.call("overruns") == []  # a stepped clock is never late
+        served.clock.overrun_log.append((1_000_000, 1_100_000, 2_600_000))
+        assert control.call("overruns") == [[1_000_000, 1_100_000, 2_600_000]]
         with pytest.raises(ControlError, match="unknown command"):
             control.call("explode")
         with pytest.raises(ControlError, match=r"unknown command"):

@@ -16,6 +16,7 @@ from fakes.ads.clock import (
     GATE_SLACK_PERIODS,
     MAX_MODE_YIELD_NS,
     NEVER_NS,
+    OVERRUN_LOG,
     CycleClock,
     CycleGate,
     parse_speed,
@@ -345,6 +346,19 @@ def test_overruns_and_lateness_counted_exactly() -> None:
     assert starts == [0, 2_500_000, 2_500_000, 3_000_000, 4_000_000, 5_000_000]
     assert (clock.stats.overruns, clock.stats.max_lateness_ns) == (2, 1_500_000)
     assert clock.stats.skipped_resyncs == 0
+    # (due, began, ended) of each, as ``inject overruns`` shows them.
+    assert list(clock.overrun_log) == [(0, 0, 2_500_000), (1_000_000, 2_500_000, 2_500_000)]
+
+
+def test_the_overrun_log_keeps_the_latest() -> None:
+    # Every cycle of 1.5 ms in a 1 ms task is late; the log holds the last OVERRUN_LOG of them.
+    clock, _, _ = _run_exact(1_500_000, cycles=OVERRUN_LOG + 40, max_catch_up_cycles=10**6)
+    assert clock.stats.overruns == OVERRUN_LOG + 40
+    log = list(clock.overrun_log)
+    assert len(log) == OVERRUN_LOG
+    last = OVERRUN_LOG + 39
+    assert log[-1] == (last * 1_000_000, last * 1_500_000, (last + 1) * 1_500_000)
+    assert log[0][0] == 40 * 1_000_000
 
 
 def test_resynchronisation_starts_at_its_bound_exactly() -> None:
