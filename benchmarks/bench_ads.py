@@ -362,6 +362,7 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     lateness, which no server design removes)."""
     stats = _control(port, net_id, "stats")
     before, waits_before = stats["clock"], stats["gate_waits"]
+    backup_before = stats["backup_cycles"]
     native_before, python_before = stats["native_requests"], stats["server"]["requests"]
     polls_before = stats["native_polls"]
     start_ns = time.monotonic_ns()
@@ -380,6 +381,7 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     reads = sum(int(r.communicate(timeout=seconds + 60)[0] or 0) for r in readers)
     stats = _control(port, net_id, "stats")
     after, waits = stats["clock"], stats["gate_waits"] - waits_before
+    backup = stats["backup_cycles"] - backup_before
     native = stats["native_requests"] - native_before
     in_python = stats["server"]["requests"] - python_before
     polls = [a - b for a, b in zip(stats["native_polls"], polls_before, strict=True)]
@@ -395,8 +397,9 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     held_off = sum(1 for due, began, _ in recent if began - due >= STALL_NS)
     print(f"  ({clients} clients: {reads / seconds:,.0f} reads/s together, {native:,} "
           f"answered natively ({polls[1]:,} while polling, {polls[0]:,} polls), "
-          f"{in_python:,} in Python; {cycles} cycles, {late} late, {waits} requests waited "
-          f"for an overdue cycle; a bare paced thread meanwhile: {bare_cycles} cycles, "
+          f"{in_python:,} in Python; {cycles} cycles, {late} late, {backup} run by the "
+          f"backup thread, {waits} requests waited for an overdue cycle; a bare paced "
+          f"thread meanwhile: {bare_cycles} cycles, "
           f"{bare_late} late, {1 - bare_late / max(bare_cycles, 1):.3%} on time, "
           f"woken 0.5 ms late or more {stalls} times; of the PLC's {len(recent)} late cycles "
           f"logged, {held_off} began 0.5 ms late or more, {len(recent) - held_off} ran "

@@ -166,8 +166,9 @@ class CellService:
         self.udp: RouteService | None = None
         self.server.system.on_transition(self._system_changed)
         self.clock = CycleClock(
-            self._cycle, self.server.lock, speed=speed, period_ns=period_ns, gate=self.server.gate
-        )
+            self._cycle, self.server.lock, speed=speed, period_ns=period_ns,
+            gate=self.server.gate, backup=True,
+        )  # fmt: skip
         self.control = ControlPort()
         self.server.add_port(PORT_CONTROL, self.control, locked=False, loopback_only=True)
         self._explicit_faults = fault_target
@@ -298,6 +299,7 @@ class CellService:
             "udp": None if self.udp is None else list(self.udp.address),
             "service_cycles": self._service_cycles,
             "gate_waits": self.server.gate.waits,  # requests that waited for an overdue cycle
+            "backup_cycles": self.clock.backup_cycles,  # run by the clock's backup thread
             "reloads": self.reloads,
             "reload_error": self.reload_error,
             "plc_error": self.plc_error,

@@ -15,6 +15,15 @@ cycle does: the service composes "plant + I/O map + PLC + ADS hook" into the cyc
 cycle may return a callable (the ADS hook's sending of notification frames): the clock runs it
 right after releasing the lock, before the next cycle, so clients are not kept waiting for it.
 
+Backup thread (``backup``, a paced clock of 0.5 ms or longer wall periods, two cores): on a
+virtual machine the host sometimes holds one virtual core off for a few milliseconds (seen
+here: 2 ms every 100 ms while the guest's cores are saturated), and a task sleeping on that
+core wakes that late, while a thread on the other core runs on. So the task thread keeps to one
+core and a second thread, kept to another, sleeps until ``BACKUP_OFFSET_PERIODS`` after each
+cycle's time: it runs a cycle the task thread has not begun by then, and otherwise goes back to
+sleep. One thread runs cycles at a time, in order (``_turn``); ``backup_cycles`` counts the
+backup's.
+
 Interpreter lock: when it is released it goes to whichever waiting thread takes it first, and
 busy ADS reader threads each take it twice a request, tens of thousands of times a second: a PLC
 thread woken for its cycle can lose that race again and again (a waiter's timed request for the
@@ -52,6 +61,7 @@ GATE_SLACK_PERIODS = 0.25  # a cycle not started this long after its start is ov
 PERIOD_NS = 1_000_000  # the cell's PLC task: 1 ms
 MAX_MODE_YIELD_NS = 500_000  # max speed lets ADS requests in at least every 0.5 ms
 OVERRUN_LOG = 256  # the latest overruns a paced clock keeps (``CycleClock.overrun_log``)
+BACKUP_OFFSET_PERIODS = 0.3  # a backup thread runs a cycle not begun this long after its time
 
 
 def parse_speed(text: str) -> float | None:
@@ -162,6 +172,20 @@ class RequestBoost:
         return boosted
 
 
+def _two_cores() -> tuple[int, int] | None:
+    """Two cores of the calling thread's affinity (the last two), or None with fewer."""
+    if not hasattr(os, "sched_getaffinity"):
+        return None
+    cores = sorted(os.sched_getaffinity(0))
+    return (cores[-1], cores[-2]) if len(cores) >= 2 else None
+
+
+def _pin(core: int) -> None:
+    """Keep the calling thread on ``core`` (where the OS allows it)."""
+    with contextlib.suppress(OSError):
+        os.sched_setaffinity(threading.get_native_id(), {core})
+
+
 def _drop_realtime() -> None:
     """Back to the ordinary policy: a task that cannot keep its period would only starve the
     machine with real-time priority."""
@@ -232,6 +256,7 @@ class CycleClock:
         monotonic_ns: Callable[[], int] = time.monotonic_ns,
         sleep: Callable[[float], None] = time.sleep,
         gate: CycleGate | None = None,
+        backup: bool = False,
     ) -> None:
         self._now_ns = monotonic_ns  # injectable so the pacing can be tested on simulated time
         self._sleep = sleep
@@ -245,6 +270,15 @@ class CycleClock:
         self.gate = gate if gate is not None else CycleGate(monotonic_ns)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        # A backup thread on another core (see the module docstring), asked for with ``backup``
+        # and started where the process may use two cores.
+        self.backup = backup
+        self._backup: threading.Thread | None = None
+        self.backup_cycles = 0  # cycles the backup thread ran
+        self._turn = threading.Lock()  # one thread runs a cycle (and the schedule) at a time
+        self._start_ns = 0  # the paced schedule: cycle k is due at _start_ns + k * _wall_ns
+        self._k = 0
+        self._wall_ns = 1
         self.error: BaseException | None = None
         self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
         # The latest overruns of a paced clock: (when the cycle was due, began, ended) on the
@@ -278,11 +312,12 @@ class CycleClock:
         self._thread.start()
 
     def stop(self) -> None:
-        """Stop the thread; safe to call from inside a cycle (the thread then ends after it)."""
+        """Stop the threads; safe to call from inside a cycle (they then end after it)."""
         self._stop.set()
         thread = self._thread
-        if thread is not None and thread is not threading.current_thread():
-            thread.join(5.0)
+        current = threading.current_thread()
+        if thread is not None and current is not thread and current is not self._backup:
+            thread.join(5.0)  # (the task thread joins its backup)
             self._thread = None
 
     def _run(self) -> None:
@@ -315,35 +350,74 @@ class CycleClock:
                 last_yield_ns = self._now_ns()
 
     def _run_paced(self, speed: float) -> None:
-        wall_period_ns = max(1, round(self.period_ns / speed))
-        start_ns = self._now_ns()
-        k = 0
+        self._wall_ns = max(1, round(self.period_ns / speed))
+        self._start_ns, self._k = self._now_ns(), 0
+        self.gate.due_ns = self._start_ns + round(GATE_SLACK_PERIODS * self._wall_ns)
+        # (not for a wall period too short to sleep in: such a clock has no real-time policy)
+        wants = self.backup and self._wall_ns >= MIN_REALTIME_PERIOD_NS
+        cores = _two_cores() if wants else None
+        if cores is not None:
+            _pin(cores[0])
+            self._backup = threading.Thread(
+                target=self._run_backup, args=(cores[1],), name="plc-clock-backup", daemon=True
+            )
+            self._backup.start()
+        try:
+            self._pace(0)
+        finally:
+            if self._backup is not None:
+                self._stop.set()
+                self._backup.join(5.0)
+                self._backup = None
+
+    def _run_backup(self, core: int) -> None:
+        _pin(core)
+        _raise_thread_priority(self.realtime)  # the task thread's priority
+        try:
+            self._pace(round(BACKUP_OFFSET_PERIODS * self._wall_ns))
+        except BaseException as exc:  # as the task thread's: the service reports it and stops
+            self.error = exc
+            self._stop.set()
+            raise
+
+    def _pace(self, offset_ns: int) -> None:
+        """Run cycles on the schedule; a backup (``offset_ns`` > 0) only those not begun
+        ``offset_ns`` after their time."""
         gate = self.gate
-        slack_ns = round(GATE_SLACK_PERIODS * wall_period_ns)
-        gate.due_ns = start_ns + slack_ns
+        wall_ns = self._wall_ns
+        slack_ns = round(GATE_SLACK_PERIODS * wall_ns)
+        realtime = self.realtime
         while not self._stop.is_set():
-            due_ns = start_ns + k * wall_period_ns
+            # (read without the turn: the decision below is taken under it, on fresh values)
+            due_ns = self._start_ns + self._k * wall_ns
             now_ns = self._now_ns()
-            if now_ns < due_ns:
+            if now_ns < due_ns + offset_ns:
                 # One sleep, no spinning: it overshoots by ~0.1 ms, far inside the 1 ms budget,
                 # and a spin would take the interpreter from the ADS threads serving clients.
-                self._sleep((due_ns - now_ns) / 1e9)
+                self._sleep((due_ns + offset_ns - now_ns) / 1e9)
+            with self._turn:
+                if self._stop.is_set():
+                    return
+                due_ns = self._start_ns + self._k * wall_ns
                 began_ns = self._now_ns()
-            else:
-                began_ns = now_ns
-                lateness_ns = now_ns - due_ns
+                if began_ns < due_ns + offset_ns:
+                    continue  # another thread ran the cycle this one slept for
+                lateness_ns = began_ns - due_ns
                 self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
-                if lateness_ns > self.max_catch_up_cycles * wall_period_ns:
+                if lateness_ns > self.max_catch_up_cycles * wall_ns:
                     self.stats.skipped_resyncs += 1
-                    start_ns, k = now_ns, 0
-                    if self.realtime:
-                        _drop_realtime()
-                        self.realtime = False
-            self._run_cycle()
-            k += 1
-            next_due_ns = start_ns + k * wall_period_ns
-            gate.ran(next_due_ns + slack_ns)
-            end_ns = self._now_ns()
-            if end_ns > next_due_ns:
-                self.stats.overruns += 1
-                self.overrun_log.append((due_ns, began_ns, end_ns))
+                    self._start_ns, self._k, due_ns = began_ns, 0, began_ns
+                    self.realtime = False
+                if realtime and not self.realtime:
+                    _drop_realtime()
+                    realtime = False
+                self._run_cycle()
+                if offset_ns:
+                    self.backup_cycles += 1
+                self._k += 1
+                next_due_ns = self._start_ns + self._k * wall_ns
+                gate.ran(next_due_ns + slack_ns)
+                end_ns = self._now_ns()
+                if end_ns > next_due_ns:
+                    self.stats.overruns += 1
+                    self.overrun_log.append((due_ns, began_ns, end_ns))

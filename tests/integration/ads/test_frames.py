@@ -193,6 +193,7 @@ def test_stepped_target_service_runs_in_realtime() -> None:
     target = PacedTarget(sim.monotonic_ns)
     service = CellService(target, net_id=next_net_id(), speed=1.0)
     service.clock._now_ns, service.clock._sleep = sim.monotonic_ns, sim.sleep
+    service.clock.backup = False  # (its sleeps would move the simulated base as well)
     with service:
         client = RawClient(service.address, service.server.net_id_text)
         try:

@@ -1,0 +1,140 @@
+"""The PLC clock's backup thread (``CycleClock(backup=True)``): on another core, it runs the
+cycles the task thread has not begun ``BACKUP_OFFSET_PERIODS`` after their time, one thread at
+a time and in order. Real time, bounded: each clock runs a few hundred milliseconds. The task
+thread is held off by a sleep that oversleeps (as on a virtual core the host holds off)."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Callable
+
+import pytest
+
+from fakes.ads.clock import CycleClock
+
+needs_two_cores = pytest.mark.skipif(
+    len(os.sched_getaffinity(0)) < 2, reason="a backup thread needs a second core"
+)
+
+
+def _oversleeping_task_thread(extra_s: float) -> Callable[[float], None]:
+    """A sleep that lasts ``extra_s`` longer in the clock's task thread only."""
+
+    def sleep(seconds: float) -> None:
+        late = extra_s if threading.current_thread().name == "plc-clock" else 0.0
+        time.sleep(seconds + late)
+
+    return sleep
+
+
+class Cycles:
+    """A cycle function that records which thread ran each cycle and any overlap."""
+
+    def __init__(self) -> None:
+        self.threads: list[str] = []
+        self.overlaps = 0
+        self._inside = False
+        self.action: Callable[[], None] | None = None
+
+    def __call__(self) -> None:
+        if self._inside:
+            self.overlaps += 1
+        self._inside = True
+        self.threads.append(threading.current_thread().name)
+        time.sleep(0.0001)  # a little work, so that an overlap would show
+        if self.action is not None:
+            self.action()
+        self._inside = False
+
+
+def _run(clock: CycleClock, seconds: float) -> None:
+    clock.start()
+    time.sleep(seconds)
+    clock.stop()
+    assert clock._thread is None  # stopped within the join's bound
+
+
+@needs_two_cores
+def test_the_backup_runs_the_cycles_a_held_off_task_thread_misses() -> None:
+    cycles = Cycles()
+    clock = CycleClock(
+        cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.004), backup=True
+    )
+    _run(clock, 0.4)
+    ran = len(cycles.threads)
+    # The task thread wakes 4 ms late every time: the backup, 0.3 ms after each cycle's time,
+    # has run most of them; nothing ran twice at once and the schedule kept its rate.
+    assert cycles.overlaps == 0
+    assert clock.backup_cycles == cycles.threads.count("plc-clock-backup")
+    assert clock.backup_cycles > ran // 2
+    assert 250 <= ran <= 420 and clock.stats.cycles == ran
+
+
+@needs_two_cores
+def test_a_task_thread_on_time_leaves_the_backup_asleep() -> None:
+    cycles = Cycles()
+    clock = CycleClock(cycles, threading.RLock(), speed=1.0, backup=True)
+    _run(clock, 0.3)
+    names = {t.name for t in threading.enumerate()}
+    assert "plc-clock-backup" not in names  # stopped with the clock
+    # (a busy machine may hold the task thread off now and then: the backup ran those only)
+    assert clock.backup_cycles < len(cycles.threads) // 4
+    assert cycles.overlaps == 0
+
+
+def test_without_backup_one_thread_runs_every_cycle() -> None:
+    cycles = Cycles()
+    clock = CycleClock(cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.002))
+    _run(clock, 0.2)
+    assert set(cycles.threads) == {"plc-clock"} and clock.backup_cycles == 0
+
+
+@needs_two_cores
+def test_a_stop_from_a_cycle_of_the_backup_ends_both_threads() -> None:
+    cycles = Cycles()
+    clock = CycleClock(
+        cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.01), backup=True
+    )
+
+    took: list[float] = []
+
+    def stop_from_backup() -> None:
+        if threading.current_thread().name == "plc-clock-backup":
+            start = time.monotonic()
+            clock.stop()  # as a cycle may; it must not wait for the task thread (that waits)
+            took.append(time.monotonic() - start)
+
+    cycles.action = stop_from_backup
+    clock.start()
+    deadline = time.monotonic() + 5.0
+    while clock.backup_cycles == 0 and time.monotonic() < deadline:
+        time.sleep(0.005)
+    clock.stop()
+    assert clock._thread is None
+    assert not any(t.name.startswith("plc-clock") for t in threading.enumerate())
+    assert clock.backup_cycles == 1 and cycles.threads[-1] == "plc-clock-backup"
+    assert len(took) == 1 and took[0] < 1.0
+
+
+@needs_two_cores
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnhandledThreadExceptionWarning")
+def test_an_exception_in_a_cycle_of_the_backup_stops_the_clock_and_is_kept() -> None:
+    cycles = Cycles()
+    clock = CycleClock(
+        cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.01), backup=True
+    )
+
+    def fail_in_backup() -> None:
+        if threading.current_thread().name == "plc-clock-backup":
+            raise RuntimeError("PLC exception")
+
+    cycles.action = fail_in_backup
+    clock.start()
+    deadline = time.monotonic() + 5.0
+    while clock.error is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert isinstance(clock.error, RuntimeError)
+    clock.stop()
+    assert not any(t.name.startswith("plc-clock") for t in threading.enumerate())
