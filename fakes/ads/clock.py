@@ -398,6 +398,9 @@ class CycleClock:
             with self._turn:
                 if self._stop.is_set():
                     return
+                if realtime and not self.realtime:  # the other thread resynchronised
+                    _drop_realtime()
+                    realtime = False
                 due_ns = self._start_ns + self._k * wall_ns
                 began_ns = self._now_ns()
                 if began_ns < due_ns + offset_ns:
@@ -408,9 +411,9 @@ class CycleClock:
                     self.stats.skipped_resyncs += 1
                     self._start_ns, self._k, due_ns = began_ns, 0, began_ns
                     self.realtime = False
-                if realtime and not self.realtime:
-                    _drop_realtime()
-                    realtime = False
+                    if realtime:
+                        _drop_realtime()
+                        realtime = False
                 self._run_cycle()
                 if offset_ns:
                     self.backup_cycles += 1

@@ -138,3 +138,27 @@ def test_an_exception_in_a_cycle_of_the_backup_stops_the_clock_and_is_kept() -> 
     assert isinstance(clock.error, RuntimeError)
     clock.stop()
     assert not any(t.name.startswith("plc-clock") for t in threading.enumerate())
+
+
+@needs_two_cores
+def test_a_resync_drops_the_realtime_policy_of_both_threads(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # A cycle of 30 ms in a 1 ms task that catches up at most 10 cycles: the next turn resyncs
+    # and drops its thread's real-time policy; the other thread drops its own at its next turn.
+    from fakes.ads import clock as clock_module
+
+    dropped: list[str] = []
+    monkeypatch.setattr(clock_module, "_raise_thread_priority", lambda realtime: realtime)
+    monkeypatch.setattr(
+        clock_module, "_drop_realtime", lambda: dropped.append(threading.current_thread().name)
+    )
+    cycles = Cycles()
+    cycles.action = lambda: time.sleep(0.03) if len(cycles.threads) == 20 else None
+    clock = CycleClock(
+        cycles, threading.RLock(), speed=1.0, max_catch_up_cycles=10, backup=True,
+        sleep=_oversleeping_task_thread(0.0005),
+    )  # fmt: skip
+    _run(clock, 0.3)
+    assert clock.stats.skipped_resyncs == 1 and clock.realtime is False
+    assert sorted(dropped) == ["plc-clock", "plc-clock-backup"]
