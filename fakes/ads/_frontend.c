@@ -289,13 +289,17 @@ static struct PyModuleDef module = {
 };
 
 PyMODINIT_FUNC PyInit__frontend(void) {
-    if (PyType_Ready(&FrontType) < 0 || PyType_Ready(&LinkType) < 0) return NULL;
+    if (PyType_Ready(&FrontType) < 0 || PyType_Ready(&LinkType) < 0 ||
+        PyType_Ready(&WatchType) < 0)
+        return NULL;
     PyObject *m = PyModule_Create(&module);
     if (m == NULL) return NULL;
     Py_INCREF(&FrontType);
     Py_INCREF(&LinkType);
+    Py_INCREF(&WatchType);
     if (PyModule_AddObject(m, "Front", (PyObject *)&FrontType) < 0 ||
-        PyModule_AddObject(m, "Link", (PyObject *)&LinkType) < 0) {
+        PyModule_AddObject(m, "Link", (PyObject *)&LinkType) < 0 ||
+        PyModule_AddObject(m, "Watch", (PyObject *)&WatchType) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -79,6 +79,7 @@ typedef struct {
 
 extern PyTypeObject FrontType;
 extern PyTypeObject LinkType;
+extern PyTypeObject WatchType;
 
 /* The slot of (ig, io, len), or NULL; the caller holds f->mu. */
 Slot *front_find(Front *f, uint32_t ig, uint32_t io, uint32_t len);

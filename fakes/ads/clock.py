@@ -19,10 +19,12 @@ Backup thread (``backup``, a paced clock of 0.5 ms or longer wall periods, two c
 virtual machine the host sometimes holds one virtual core off for a few milliseconds (seen
 here: 2 ms every 100 ms while the guest's cores are saturated), and a task sleeping on that
 core wakes that late, while a thread on the other core runs on. So the task thread keeps to one
-core and a second thread, kept to another, sleeps until ``BACKUP_OFFSET_PERIODS`` after each
-cycle's time: it runs a cycle the task thread has not begun by then, and otherwise goes back to
-sleep. One thread runs cycles at a time, in order (``_turn``); ``backup_cycles`` counts the
-backup's.
+core and a second thread, kept to another, waits until ``BACKUP_OFFSET_PERIODS`` after each
+cycle's time: it runs a cycle the task thread has not begun by then, and otherwise waits for the
+next. It waits in the extension's ``Watch`` (``_frontend_watch.c``), without the interpreter
+lock, so that it never asks the task thread for that lock in the middle of a cycle (the switch
+would make the task wait for the backup's core); without the extension there is no backup.
+One thread runs cycles at a time, in order (``_turn``); ``backup_cycles`` counts the backup's.
 
 Interpreter lock: when it is released it goes to whichever waiting thread takes it first, and
 busy ADS reader threads each take it twice a request, tens of thousands of times a second: a PLC
@@ -53,6 +55,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 CycleFunction = Callable[[], Callable[[], None] | None]
 NEVER_NS = 2**63  # no cycle due: the clock is stepped, runs flat out, or stopped
@@ -172,6 +175,29 @@ class RequestBoost:
         return boosted
 
 
+class Watch(Protocol):
+    """What ``fakes.ads._frontend.Watch`` offers (``_frontend_watch.c``)."""
+
+    def begin(self, due_ns: int) -> None: ...
+
+    def next(self, due_ns: int) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def wait(self, offset_ns: int, recheck_ns: int) -> bool | None: ...
+
+
+def new_watch() -> Watch | None:
+    """A backup watch, or None where the extension is not built (the clock then runs without
+    a backup)."""
+    try:
+        from fakes.ads import _frontend  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    watch: Watch = _frontend.Watch()
+    return watch
+
+
 def _two_cores() -> tuple[int, int] | None:
     """Two cores of the calling thread's affinity (the last two), or None with fewer."""
     if not hasattr(os, "sched_getaffinity"):
@@ -274,6 +300,7 @@ class CycleClock:
         # and started where the process may use two cores.
         self.backup = backup
         self._backup: threading.Thread | None = None
+        self._watch: Watch | None = None  # what the backup waits on
         self.backup_cycles = 0  # cycles the backup thread ran
         self._turn = threading.Lock()  # one thread runs a cycle (and the schedule) at a time
         self._start_ns = 0  # the paced schedule: cycle k is due at _start_ns + k * _wall_ns
@@ -356,71 +383,87 @@ class CycleClock:
         # (not for a wall period too short to sleep in: such a clock has no real-time policy)
         wants = self.backup and self._wall_ns >= MIN_REALTIME_PERIOD_NS
         cores = _two_cores() if wants else None
-        if cores is not None:
+        watch = new_watch() if cores is not None else None
+        if cores is not None and watch is not None:
             _pin(cores[0])
+            watch.next(self._start_ns)
+            self._watch = watch
             self._backup = threading.Thread(
-                target=self._run_backup, args=(cores[1],), name="plc-clock-backup", daemon=True
-            )
+                target=self._run_backup, args=(cores[1], watch), name="plc-clock-backup",
+                daemon=True,
+            )  # fmt: skip
             self._backup.start()
         try:
-            self._pace(0)
+            realtime = self.realtime
+            while not self._stop.is_set():
+                # (read without the turn: the decision is taken under it, on fresh values)
+                due_ns = self._start_ns + self._k * self._wall_ns
+                now_ns = self._now_ns()
+                if now_ns < due_ns:
+                    # One sleep, no spinning: it overshoots by ~0.1 ms, far inside the 1 ms
+                    # budget, and a spin would take the interpreter from the ADS threads.
+                    self._sleep((due_ns - now_ns) / 1e9)
+                realtime = self._take_turn(0, realtime)
         finally:
-            if self._backup is not None:
+            if self._backup is not None and watch is not None:
                 self._stop.set()
+                watch.stop()
                 self._backup.join(5.0)
                 self._backup = None
+            self._watch = None
 
-    def _run_backup(self, core: int) -> None:
+    def _run_backup(self, core: int, watch: Watch) -> None:
         _pin(core)
         _raise_thread_priority(self.realtime)  # the task thread's priority
+        offset_ns = round(BACKUP_OFFSET_PERIODS * self._wall_ns)
+        recheck_ns = min(max(1, self._wall_ns // 10), 50_000_000)
+        realtime = self.realtime
         try:
-            self._pace(round(BACKUP_OFFSET_PERIODS * self._wall_ns))
+            # The watch returns (with the interpreter lock) only for a cycle not begun in time.
+            while not self._stop.is_set() and watch.wait(offset_ns, recheck_ns):
+                realtime = self._take_turn(offset_ns, realtime)
         except BaseException as exc:  # as the task thread's: the service reports it and stops
             self.error = exc
             self._stop.set()
             raise
 
-    def _pace(self, offset_ns: int) -> None:
-        """Run cycles on the schedule; a backup (``offset_ns`` > 0) only those not begun
-        ``offset_ns`` after their time."""
-        gate = self.gate
+    def _take_turn(self, offset_ns: int, realtime: bool) -> bool:
+        """Run the next cycle if it is ``offset_ns`` past its time (a backup's offset, 0 for
+        the task thread) and no other thread ran it; whether the thread still has the
+        real-time policy."""
         wall_ns = self._wall_ns
-        slack_ns = round(GATE_SLACK_PERIODS * wall_ns)
-        realtime = self.realtime
-        while not self._stop.is_set():
-            # (read without the turn: the decision below is taken under it, on fresh values)
+        with self._turn:
+            if self._stop.is_set():
+                return realtime
+            if realtime and not self.realtime:  # the other thread resynchronised
+                _drop_realtime()
+                realtime = False
             due_ns = self._start_ns + self._k * wall_ns
-            now_ns = self._now_ns()
-            if now_ns < due_ns + offset_ns:
-                # One sleep, no spinning: it overshoots by ~0.1 ms, far inside the 1 ms budget,
-                # and a spin would take the interpreter from the ADS threads serving clients.
-                self._sleep((due_ns + offset_ns - now_ns) / 1e9)
-            with self._turn:
-                if self._stop.is_set():
-                    return
-                if realtime and not self.realtime:  # the other thread resynchronised
+            began_ns = self._now_ns()
+            if began_ns < due_ns + offset_ns:
+                return realtime  # another thread ran the cycle this one waited for
+            lateness_ns = began_ns - due_ns
+            self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
+            if lateness_ns > self.max_catch_up_cycles * wall_ns:
+                self.stats.skipped_resyncs += 1
+                self._start_ns, self._k, due_ns = began_ns, 0, began_ns
+                self.realtime = False
+                if realtime:
                     _drop_realtime()
                     realtime = False
-                due_ns = self._start_ns + self._k * wall_ns
-                began_ns = self._now_ns()
-                if began_ns < due_ns + offset_ns:
-                    continue  # another thread ran the cycle this one slept for
-                lateness_ns = began_ns - due_ns
-                self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
-                if lateness_ns > self.max_catch_up_cycles * wall_ns:
-                    self.stats.skipped_resyncs += 1
-                    self._start_ns, self._k, due_ns = began_ns, 0, began_ns
-                    self.realtime = False
-                    if realtime:
-                        _drop_realtime()
-                        realtime = False
-                self._run_cycle()
-                if offset_ns:
-                    self.backup_cycles += 1
-                self._k += 1
-                next_due_ns = self._start_ns + self._k * wall_ns
-                gate.ran(next_due_ns + slack_ns)
-                end_ns = self._now_ns()
-                if end_ns > next_due_ns:
-                    self.stats.overruns += 1
-                    self.overrun_log.append((due_ns, began_ns, end_ns))
+            watch = self._watch
+            if watch is not None:
+                watch.begin(due_ns)
+            self._run_cycle()
+            if offset_ns:
+                self.backup_cycles += 1
+            self._k += 1
+            next_due_ns = self._start_ns + self._k * wall_ns
+            if watch is not None:
+                watch.next(next_due_ns)
+            self.gate.ran(next_due_ns + round(GATE_SLACK_PERIODS * wall_ns))
+            end_ns = self._now_ns()
+            if end_ns > next_due_ns:
+                self.stats.overruns += 1
+                self.overrun_log.append((due_ns, began_ns, end_ns))
+        return realtime

@@ -12,7 +12,7 @@ from collections.abc import Callable
 
 import pytest
 
-from fakes.ads.clock import CycleClock
+from fakes.ads.clock import CycleClock, Watch, new_watch
 
 needs_two_cores = pytest.mark.skipif(
     len(os.sched_getaffinity(0)) < 2, reason="a backup thread needs a second core"
@@ -162,3 +162,58 @@ def test_a_resync_drops_the_realtime_policy_of_both_threads(
     _run(clock, 0.3)
     assert clock.stats.skipped_resyncs == 1 and clock.realtime is False
     assert sorted(dropped) == ["plc-clock", "plc-clock-backup"]
+
+
+def _watch() -> Watch:
+    watch = new_watch()
+    assert watch is not None  # the extension is built (pip install -e .)
+    return watch
+
+
+def _wait_in_thread(
+    watch: object, offset_ns: int, recheck_ns: int
+) -> tuple[threading.Thread, list]:
+    out: list[object] = []
+    thread = threading.Thread(
+        target=lambda: out.append(watch.wait(offset_ns, recheck_ns)),
+        daemon=True,
+    )
+    thread.start()
+    return thread, out
+
+
+def test_the_watch_returns_for_a_cycle_not_begun_in_time() -> None:
+    watch = _watch()
+    now = time.monotonic_ns()
+    watch.next(now + 20_000_000)
+    start = time.monotonic()
+    assert watch.wait(1_000_000, 1_000_000) is True
+    assert time.monotonic() - start >= 0.02  # not before the cycle's time and the offset
+
+
+def test_the_watch_waits_on_while_the_cycle_begun_runs_and_for_the_next() -> None:
+    watch = _watch()
+    now = time.monotonic_ns()
+    watch.next(now)
+    watch.begin(now)  # (begun, still running)
+    thread, out = _wait_in_thread(watch, 0, 1_000_000)
+    thread.join(0.1)
+    assert thread.is_alive() and out == []
+    # It ended; the next one, due in 50 ms, is not begun by then: the watch returns.
+    watch.next(time.monotonic_ns() + 50_000_000)
+    thread.join(5.0)
+    assert out == [True]
+
+
+def test_a_stop_ends_a_wait_soon_whatever_the_period() -> None:
+    watch = _watch()
+    watch.next(time.monotonic_ns() + 3_600 * 10**9)  # (in an hour)
+    thread, out = _wait_in_thread(watch, 0, 1_000_000)
+    thread.join(0.1)
+    assert thread.is_alive()
+    start = time.monotonic()
+    watch.stop()
+    thread.join(5.0)
+    assert out == [None] and time.monotonic() - start < 0.5  # its sleeps last 50 ms at most
+    with pytest.raises(ValueError, match="recheck"):
+        watch.wait(0, 0)
