@@ -53,6 +53,11 @@ def _read(client: RawClient, frame: bytes) -> int:
     return int(struct.unpack("<I", data)[0])
 
 
+def _reads(client: RawClient, frame: bytes, count: int) -> list[int]:
+    """``count`` reads back to back."""
+    return [_read(client, frame) for _ in range(count)]
+
+
 def _polls(service: CellService) -> tuple[int, int]:
     return service.server.native_polls
 
@@ -63,7 +68,7 @@ def test_a_client_reading_back_to_back_is_polled_for(
     with _service(monkeypatch, 10_000) as service:
         client, frame = _counter_reader(service, client_of)
         service.advance(5)
-        values = [_read(client, frame) for _ in range(200)]
+        values = _reads(client, frame, 200)
         polls, hits = _polls(service)
         assert values == [5] * 200
         assert service.server.native_requests >= 200
@@ -89,8 +94,7 @@ def test_a_poll_that_runs_out_ends_in_a_wait_and_the_request_is_answered(
 ) -> None:
     with _service(monkeypatch, 5_000) as service:
         client, frame = _counter_reader(service, client_of)
-        for _ in range(5):
-            _read(client, frame)
+        _reads(client, frame, 5)
         time.sleep(0.1)  # the link polls 5 ms after the last answer, then waits in recv
         polls, hits = _polls(service)
         assert hits >= 3 and polls >= hits + 1  # the last poll ran out
@@ -98,9 +102,7 @@ def test_a_poll_that_runs_out_ends_in_a_wait_and_the_request_is_answered(
         assert _read(client, frame) == 7
         # Answered from the wait; the long gap stopped polling after it.
         assert _polls(service) == (polls, hits)
-        # Back-to-back requests start it again.
-        for _ in range(5):
-            _read(client, frame)
+        _reads(client, frame, 5)  # back to back: polling again
         assert _polls(service)[1] >= hits + 3
 
 
@@ -110,7 +112,7 @@ def test_without_a_window_no_link_polls(
     with _service(monkeypatch, 0) as service:
         assert service.server.front is not None and service.server.front.poll_ns == 0
         client, frame = _counter_reader(service, client_of)
-        assert [_read(client, frame) for _ in range(50)] == [0] * 50
+        assert _reads(client, frame, 50) == [0] * 50
         assert _polls(service) == (0, 0)
 
 
@@ -119,8 +121,7 @@ def test_a_client_that_closes_while_polled_for_is_let_go(
 ) -> None:
     with _service(monkeypatch, 10_000) as service:
         client, frame = _counter_reader(service, client_of)
-        for _ in range(20):
-            _read(client, frame)
+        _reads(client, frame, 20)
         client.close()  # in the middle of a poll
         deadline = time.monotonic() + 5.0
         while service.server.connection_count() and time.monotonic() < deadline:
