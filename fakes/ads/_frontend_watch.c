@@ -5,7 +5,8 @@
  * it ran one (``next(due_ns)``), with the interpreter lock held, as it is anyway. The backup
  * thread waits in ``wait(offset_ns, recheck_ns)`` without the interpreter lock until a cycle
  * has not been begun ``offset_ns`` after its time, and only then takes the lock (returns True)
- * to run it; None once ``stop()`` was called. So a backup on time never asks for the
+ * to run it; None once ``stop()`` was called. While a cycle begun runs, it looks again every
+ * ``recheck_ns``. So a backup on time never asks for the
  * interpreter lock while the task thread holds it for a cycle (a switch would make the task
  * wait for the backup's core). Its sleeps last at most ``MAX_SLEEP_NS``, so a stop is seen
  * within that time whatever the period.
@@ -60,10 +61,11 @@ static void sleep_until(int64_t at_ns) {
 static PyObject *watch_wait(Watch *self, PyObject *args) {
     long long offset, recheck;
     if (!PyArg_ParseTuple(args, "LL", &offset, &recheck)) return NULL;
-    if (offset < 0 || recheck <= 0 || recheck > MAX_SLEEP_NS) {
-        PyErr_SetString(PyExc_ValueError, "offset >= 0 and 0 < recheck <= 50 ms");
+    if (offset < 0 || recheck <= 0) {
+        PyErr_SetString(PyExc_ValueError, "offset >= 0 and recheck > 0");
         return NULL;
     }
+    if (recheck > MAX_SLEEP_NS) recheck = MAX_SLEEP_NS;
     int missed = 0;
     Py_BEGIN_ALLOW_THREADS
     while (!__atomic_load_n(&self->stop, __ATOMIC_ACQUIRE)) {

@@ -303,9 +303,10 @@ class CycleClock:
         self._watch: Watch | None = None  # what the backup waits on
         self.backup_cycles = 0  # cycles the backup thread ran
         self._turn = threading.Lock()  # one thread runs a cycle (and the schedule) at a time
-        self._start_ns = 0  # the paced schedule: cycle k is due at _start_ns + k * _wall_ns
-        self._k = 0
-        self._wall_ns = 1
+        # The paced schedule, set when the clock starts: cycle k is due at _start_ns + k * _wall_ns.
+        self._start_ns: int
+        self._k: int
+        self._wall_ns: int
         self.error: BaseException | None = None
         self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
         # The latest overruns of a paced clock: (when the cycle was due, began, ended) on the
@@ -380,19 +381,7 @@ class CycleClock:
         self._wall_ns = max(1, round(self.period_ns / speed))
         self._start_ns, self._k = self._now_ns(), 0
         self.gate.due_ns = self._start_ns + round(GATE_SLACK_PERIODS * self._wall_ns)
-        # (not for a wall period too short to sleep in: such a clock has no real-time policy)
-        wants = self.backup and self._wall_ns >= MIN_REALTIME_PERIOD_NS
-        cores = _two_cores() if wants else None
-        watch = new_watch() if cores is not None else None
-        if cores is not None and watch is not None:
-            _pin(cores[0])
-            watch.next(self._start_ns)
-            self._watch = watch
-            self._backup = threading.Thread(
-                target=self._run_backup, args=(cores[1], watch), name="plc-clock-backup",
-                daemon=True,
-            )  # fmt: skip
-            self._backup.start()
+        backup = self._start_backup()
         try:
             realtime = self.realtime
             while not self._stop.is_set():
@@ -405,18 +394,41 @@ class CycleClock:
                     self._sleep((due_ns - now_ns) / 1e9)
                 realtime = self._take_turn(0, realtime)
         finally:
-            if self._backup is not None and watch is not None:
+            if backup is not None:
                 self._stop.set()
-                watch.stop()
-                self._backup.join(5.0)
+                backup[1].stop()
+                backup[0].join(5.0)
                 self._backup = None
             self._watch = None
+
+    def _start_backup(self) -> tuple[threading.Thread, Watch] | None:
+        """The backup thread, started, and its watch; None where the clock has none: not asked
+        for, a wall period too short to sleep in (no real-time policy then), one core, or the
+        extension not built."""
+        if not self.backup or self._wall_ns < MIN_REALTIME_PERIOD_NS:
+            return None
+        cores = _two_cores()
+        if cores is None:
+            return None
+        watch = new_watch()
+        if watch is None:
+            return None
+        _pin(cores[0])
+        watch.next(self._start_ns)
+        self._watch = watch
+        # (a daemon, as the task thread that starts it)
+        thread = threading.Thread(
+            target=self._run_backup, args=(cores[1], watch), name="plc-clock-backup"
+        )
+        self._backup = thread
+        thread.start()
+        return thread, watch
 
     def _run_backup(self, core: int, watch: Watch) -> None:
         _pin(core)
         _raise_thread_priority(self.realtime)  # the task thread's priority
         offset_ns = round(BACKUP_OFFSET_PERIODS * self._wall_ns)
-        recheck_ns = min(max(1, self._wall_ns // 10), 50_000_000)
+        recheck_ns = self._wall_ns // 10  # (0.05 ms or more; the watch sleeps 50 ms at most)
         realtime = self.realtime
         try:
             # The watch returns (with the interpreter lock) only for a cycle not begun in time.

@@ -217,3 +217,95 @@ def test_a_stop_ends_a_wait_soon_whatever_the_period() -> None:
     assert out == [None] and time.monotonic() - start < 0.5  # its sleeps last 50 ms at most
     with pytest.raises(ValueError, match="recheck"):
         watch.wait(0, 0)
+
+
+def test_a_turn_runs_only_a_cycle_past_its_time_and_the_offset() -> None:
+    # The schedule at cycle 1 (due at 1 ms); the backup's offset 0.3 ms.
+    now = [0]
+    cycles = Cycles()
+    clock = CycleClock(cycles, threading.RLock(), monotonic_ns=lambda: now[0])
+    clock._wall_ns, clock._start_ns, clock._k = 1_000_000, 0, 1
+    for at, offset, runs in ((800_000, 300_000, False), (1_200_000, 300_000, False),
+                             (999_999, 0, False), (1_300_000, 300_000, True)):  # fmt: skip
+        now[0] = at
+        clock._take_turn(offset, False)
+        assert len(cycles.threads) == int(runs), (at, offset)
+    assert clock._k == 2 and clock.backup_cycles == 1
+
+
+def test_two_cores_are_the_last_two_of_the_processs_own(monkeypatch: pytest.MonkeyPatch) -> None:
+    from fakes.ads import clock as clock_module
+
+    affinity = {0: {0, 1, 2, 5}}  # the calling process (0); pid 1 would be another
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: affinity.get(pid, {7}))
+    assert clock_module._two_cores() == (5, 2)
+    affinity[0] = {3}
+    assert clock_module._two_cores() is None
+
+
+def test_a_refused_pin_leaves_the_thread_where_it_is(monkeypatch: pytest.MonkeyPatch) -> None:
+    from fakes.ads import clock as clock_module
+
+    def refuse(tid: int, cores: set[int]) -> None:
+        raise PermissionError("not allowed")
+
+    monkeypatch.setattr(os, "sched_setaffinity", refuse)
+    clock_module._pin(0)  # no exception: the clock runs unpinned
+
+
+@needs_two_cores
+def test_the_threads_keep_to_two_cores_and_ask_for_the_same_priority(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from fakes.ads import clock as clock_module
+
+    pinned: dict[str, int] = {}
+    asked: list[tuple[str, object]] = []
+    monkeypatch.setattr(
+        clock_module, "_pin", lambda core: pinned.__setitem__(threading.current_thread().name, core)
+    )
+
+    def priority(realtime: bool) -> bool:
+        asked.append((threading.current_thread().name, realtime))
+        return realtime  # as if granted
+
+    monkeypatch.setattr(clock_module, "_raise_thread_priority", priority)
+    daemons: list[bool] = []
+    cycles = Cycles()
+    cycles.action = lambda: daemons.extend(
+        t.daemon for t in threading.enumerate() if t.name == "plc-clock-backup"
+    )
+    clock = CycleClock(cycles, threading.RLock(), speed=1.0, backup=True)
+    _run(clock, 0.05)
+    first, second = clock_module._two_cores() or (-1, -1)
+    assert pinned == {"plc-clock": first, "plc-clock-backup": second} and first != second
+    assert asked == [("plc-clock", True), ("plc-clock-backup", True)]
+    assert daemons and all(daemons)  # (a hung cycle must not keep the process alive)
+
+
+@needs_two_cores
+@pytest.mark.parametrize(("speed", "backed"), [(2.0, True), (2.001, False), (1.0, True)])
+def test_a_backup_down_to_the_shortest_real_time_period(speed: float, backed: bool) -> None:
+    # 0.5 ms of wall time is the shortest period paced with the real-time policy, and backed.
+    seen: list[bool] = []
+    cycles = Cycles()
+    cycles.action = lambda: seen.append(
+        any(t.name == "plc-clock-backup" for t in threading.enumerate())
+    )
+    _run(CycleClock(cycles, threading.RLock(), speed=speed, backup=True), 0.05)
+    assert seen and all(s is backed for s in seen)
+
+
+@pytest.mark.parametrize("missing", ["new_watch", "_two_cores"])
+def test_without_the_extension_or_a_second_core_the_clock_runs_without_a_backup(
+    monkeypatch: pytest.MonkeyPatch, missing: str
+) -> None:
+    from fakes.ads import clock as clock_module
+
+    monkeypatch.setattr(clock_module, missing, lambda: None)
+    cycles = Cycles()
+    clock = CycleClock(
+        cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.002), backup=True
+    )
+    _run(clock, 0.1)
+    assert clock.error is None and set(cycles.threads) == {"plc-clock"} and cycles.threads
