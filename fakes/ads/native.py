@@ -23,7 +23,7 @@ Polling: a link whose client sends its next request within ``POLL_NS`` of the la
 answer (a client reading back to back) polls its socket that long after each answer instead of
 sleeping in recv, one link at a time, yielding its core at every try: on a virtual machine
 waking a halted core for each request costs more than serving it (a pyads client reading by
-handle on an idle 2-core VM: about 9 000 reads/s sleeping, 14 000-17 000 polling).
+handle on an idle 2-core VM: about 9 000 reads/s sleeping, 14 000-21 000 polling).
 ``CELLCTL_ADS_POLL_US`` sets the window in microseconds (0: never poll).
 
 Without the extension (or with ``CELLCTL_ADS_NATIVE=0``) ``front_end`` returns None, with one
