@@ -40,8 +40,8 @@ import traceback
 from pathlib import Path
 from typing import Any, NoReturn, TextIO, cast
 
-from fakes.ads.clock import NICE_STEPS, raise_nice
 from fakes.ads.control import ControlClient, ControlError
+from fakes.ads.priority import NICE_STEPS, raise_nice
 from fakes.ads.server import DEFAULT_NET_ID
 from fakes.serve import CellTarget, OptionsError, ServiceOptions
 from fakes.softplc.errors import PlcLoadError

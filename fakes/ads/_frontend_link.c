@@ -319,7 +319,7 @@ static ssize_t poll_next(Link *self, uint8_t *buf, size_t len) {
 /* pump(unboost=False): serve what can be served natively; returns the bytes from the first
  * frame that cannot (b"" at the end of the stream); OSError on a socket error. ``unboost``:
  * the thread runs with a real-time boost that it must leave, which it does once it released
- * the interpreter lock (clock.RequestBoost). */
+ * the interpreter lock (priority.RequestBoost). */
 static PyObject *link_pump(Link *self, PyObject *args) {
     int unboost = 0;
     if (!PyArg_ParseTuple(args, "|p", &unboost)) return NULL;

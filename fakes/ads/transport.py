@@ -39,7 +39,6 @@ from dataclasses import dataclass
 
 import structlog
 
-from fakes.ads.clock import NICE_STEPS, RequestBoost, raise_nice
 from fakes.ads.codec import (
     DEFAULT_MAX_FRAME_BYTES,
     FrameError,
@@ -47,6 +46,7 @@ from fakes.ads.codec import (
 )
 from fakes.ads.constants import AMS_TCP_CMD_AMS
 from fakes.ads.native import Front, new_link
+from fakes.ads.priority import NICE_STEPS, RequestBoost, raise_nice
 from fakes.ads.routes import is_loopback
 
 log = structlog.get_logger(__name__)
@@ -239,7 +239,7 @@ class Connection:
         # A reader that the OS preempts while it holds the interpreter lock keeps the PLC thread
         # (which waits for that lock) from its cycle: at the PLC's fallback priority it gets
         # back sooner on a busy machine, and it serves requests in Python boosted above every
-        # client (``clock.RequestBoost``). It sleeps in recv (or the native pump) between them.
+        # client (``priority.RequestBoost``). It sleeps in recv (or the native pump) between them.
         raise_nice(NICE_STEPS)
         boost = RequestBoost()
         frame_started_ns: int | None = None

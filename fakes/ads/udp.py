@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import structlog
 
-from fakes.ads.clock import NICE_STEPS, raise_nice
 from fakes.ads.codec import format_net_id
 from fakes.ads.constants import (
     ADSERR_DEVICE_INVALIDACCESS,
@@ -44,6 +43,7 @@ from fakes.ads.constants import (
     ADSERR_DEVICE_NOMEMORY,
     PORT_SYSTEM,
 )
+from fakes.ads.priority import NICE_STEPS, raise_nice
 from fakes.ads.routes import MAX_ROUTES, Route, RouteError, RouteTable
 
 log = structlog.get_logger(__name__)

@@ -12,6 +12,7 @@ from collections.abc import Callable
 
 import pytest
 
+from fakes.ads import priority
 from fakes.ads.clock import CycleClock, Watch, new_watch
 
 needs_two_cores = pytest.mark.skipif(
@@ -146,12 +147,11 @@ def test_a_resync_drops_the_realtime_policy_of_both_threads(
 ) -> None:
     # A cycle of 30 ms in a 1 ms task that catches up at most 10 cycles: the next turn resyncs
     # and drops its thread's real-time policy; the other thread drops its own at its next turn.
-    from fakes.ads import clock as clock_module
 
     dropped: list[str] = []
-    monkeypatch.setattr(clock_module, "_raise_thread_priority", lambda realtime: realtime)
+    monkeypatch.setattr(priority, "raise_thread_priority", lambda realtime: realtime)
     monkeypatch.setattr(
-        clock_module, "_drop_realtime", lambda: dropped.append(threading.current_thread().name)
+        priority, "drop_realtime", lambda: dropped.append(threading.current_thread().name)
     )
     cycles = Cycles()
     cycles.action = lambda: time.sleep(0.03) if len(cycles.threads) == 20 else None
@@ -234,42 +234,39 @@ def test_a_turn_runs_only_a_cycle_past_its_time_and_the_offset() -> None:
 
 
 def test_two_cores_are_the_last_two_of_the_processs_own(monkeypatch: pytest.MonkeyPatch) -> None:
-    from fakes.ads import clock as clock_module
 
     affinity = {0: {0, 1, 2, 5}}  # the calling process (0); pid 1 would be another
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: affinity.get(pid, {7}))
-    assert clock_module._two_cores() == (5, 2)
+    assert priority.two_cores() == (5, 2)
     affinity[0] = {3}
-    assert clock_module._two_cores() is None
+    assert priority.two_cores() is None
 
 
 def test_a_refused_pin_leaves_the_thread_where_it_is(monkeypatch: pytest.MonkeyPatch) -> None:
-    from fakes.ads import clock as clock_module
 
     def refuse(tid: int, cores: set[int]) -> None:
         raise PermissionError("not allowed")
 
     monkeypatch.setattr(os, "sched_setaffinity", refuse)
-    clock_module._pin(0)  # no exception: the clock runs unpinned
+    priority.pin(0)  # no exception: the clock runs unpinned
 
 
 @needs_two_cores
 def test_the_threads_keep_to_two_cores_and_ask_for_the_same_priority(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    from fakes.ads import clock as clock_module
 
     pinned: dict[str, int] = {}
     asked: list[tuple[str, object]] = []
     monkeypatch.setattr(
-        clock_module, "_pin", lambda core: pinned.__setitem__(threading.current_thread().name, core)
+        priority, "pin", lambda core: pinned.__setitem__(threading.current_thread().name, core)
     )
 
-    def priority(realtime: bool) -> bool:
+    def granted(realtime: bool) -> bool:
         asked.append((threading.current_thread().name, realtime))
         return realtime  # as if granted
 
-    monkeypatch.setattr(clock_module, "_raise_thread_priority", priority)
+    monkeypatch.setattr(priority, "raise_thread_priority", granted)
     daemons: list[bool] = []
     cycles = Cycles()
     cycles.action = lambda: daemons.extend(
@@ -277,7 +274,7 @@ def test_the_threads_keep_to_two_cores_and_ask_for_the_same_priority(
     )
     clock = CycleClock(cycles, threading.RLock(), speed=1.0, backup=True)
     _run(clock, 0.05)
-    first, second = clock_module._two_cores() or (-1, -1)
+    first, second = priority.two_cores() or (-1, -1)
     assert pinned == {"plc-clock": first, "plc-clock-backup": second} and first != second
     assert asked == [("plc-clock", True), ("plc-clock-backup", True)]
     assert daemons and all(daemons)  # (a hung cycle must not keep the process alive)
@@ -296,13 +293,14 @@ def test_a_backup_down_to_the_shortest_real_time_period(speed: float, backed: bo
     assert seen and all(s is backed for s in seen)
 
 
-@pytest.mark.parametrize("missing", ["new_watch", "_two_cores"])
+@pytest.mark.parametrize("missing", ["clock.new_watch", "priority.two_cores"])
 def test_without_the_extension_or_a_second_core_the_clock_runs_without_a_backup(
     monkeypatch: pytest.MonkeyPatch, missing: str
 ) -> None:
     from fakes.ads import clock as clock_module
 
-    monkeypatch.setattr(clock_module, missing, lambda: None)
+    module, name = missing.split(".")
+    monkeypatch.setattr({"clock": clock_module, "priority": priority}[module], name, lambda: None)
     cycles = Cycles()
     clock = CycleClock(
         cycles, threading.RLock(), speed=1.0, sleep=_oversleeping_task_thread(0.002), backup=True

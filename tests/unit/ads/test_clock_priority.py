@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 
 from fakes.ads import clock as clock_module
+from fakes.ads import priority
 from fakes.ads.clock import CycleClock
 from tests.unit.ads.test_clock import SimulatedTime, run_cycles
 
@@ -52,40 +53,40 @@ class FakeOs:
 def test_raise_nice_is_relative_to_the_process(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch, nice=5)  # a cell started under `nice -n 5`
     tid = threading.get_native_id()
-    clock_module.raise_nice(10)
+    priority.raise_nice(10)
     assert fake.calls == [
         ("getpriority", os.PRIO_PROCESS, tid), ("setpriority", os.PRIO_PROCESS, tid, -5),
     ]  # fmt: skip
     fake.calls.clear()
     fake.nice = -15
-    clock_module.raise_nice(10)
+    priority.raise_nice(10)
     assert fake.calls[-1] == ("setpriority", os.PRIO_PROCESS, tid, -20)  # the floor
     fake.nice = -10
-    clock_module.raise_nice(10)
+    priority.raise_nice(10)
     assert fake.calls[-1] == ("setpriority", os.PRIO_PROCESS, tid, -20)
     fake.nice = 0
-    clock_module.raise_nice(3)
+    priority.raise_nice(3)
     assert fake.calls[-1] == ("setpriority", os.PRIO_PROCESS, tid, -3)
 
 
 def test_a_refused_nice_leaves_the_thread_as_it_is(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     fake.refuse.add("setpriority")
-    clock_module.raise_nice(10)  # no exception: the clock still works
+    priority.raise_nice(10)  # no exception: the clock still works
     assert [c[0] for c in fake.calls] == ["getpriority", "setpriority"]
 
 
 def test_without_setpriority_nothing_is_asked(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     monkeypatch.delattr(os, "setpriority")
-    clock_module.raise_nice(10)
+    priority.raise_nice(10)
     assert fake.calls == []
 
 
 def test_a_realtime_request_asks_for_fifo_level_2(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     tid = threading.get_native_id()
-    assert clock_module._raise_thread_priority(True) is True
+    assert priority.raise_thread_priority(True) is True
     assert fake.calls == [("sched_setscheduler", tid, os.SCHED_FIFO, 2)]  # and no nice steps
 
 
@@ -93,7 +94,7 @@ def test_a_refused_realtime_policy_falls_back_to_nice(monkeypatch: pytest.Monkey
     fake = FakeOs(monkeypatch)
     fake.refuse.add("sched_setscheduler")
     tid = threading.get_native_id()
-    assert clock_module._raise_thread_priority(True) is False
+    assert priority.raise_thread_priority(True) is False
     assert fake.calls == [
         ("sched_setscheduler", tid, os.SCHED_FIFO, 2),
         ("getpriority", os.PRIO_PROCESS, tid),
@@ -103,18 +104,18 @@ def test_a_refused_realtime_policy_falls_back_to_nice(monkeypatch: pytest.Monkey
 
 def test_without_realtime_only_nice_is_asked(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
-    assert clock_module._raise_thread_priority(False) is False
+    assert priority.raise_thread_priority(False) is False
     assert [c[0] for c in fake.calls] == ["getpriority", "setpriority"]
     fake.calls.clear()
     monkeypatch.delattr(os, "sched_setscheduler")  # an OS without the real-time policy
-    assert clock_module._raise_thread_priority(True) is False
+    assert priority.raise_thread_priority(True) is False
     assert [c[0] for c in fake.calls] == ["getpriority", "setpriority"]
 
 
 def test_dropping_realtime_returns_to_the_ordinary_policy(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     tid = threading.get_native_id()
-    clock_module._drop_realtime()
+    priority.drop_realtime()
     assert fake.calls == [
         ("sched_setscheduler", tid, os.SCHED_OTHER, 0),
         ("getpriority", os.PRIO_PROCESS, tid),
@@ -122,7 +123,7 @@ def test_dropping_realtime_returns_to_the_ordinary_policy(monkeypatch: pytest.Mo
     ]
     fake.calls.clear()
     fake.refuse.add("sched_setscheduler")
-    clock_module._drop_realtime()  # refused: still the nice steps, and no exception
+    priority.drop_realtime()  # refused: still the nice steps, and no exception
     assert [c[0] for c in fake.calls] == ["sched_setscheduler", "getpriority", "setpriority"]
 
 
@@ -301,7 +302,7 @@ def test_a_request_boost_runs_below_the_clock_until_dropped(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     fake = FakeOs(monkeypatch)
-    boost = clock_module.RequestBoost(Ticks())
+    boost = priority.RequestBoost(Ticks())
     with boost:
         assert fake.calls == [("sched_setscheduler", 0, os.SCHED_FIFO, 1)]  # the calling thread
     with boost:  # still boosted: nothing asked again
@@ -311,12 +312,12 @@ def test_a_request_boost_runs_below_the_clock_until_dropped(
     assert fake.calls[1:] == [("sched_setscheduler", 0, os.SCHED_OTHER, 0)]
     boost.drop()  # once only
     assert len(fake.calls) == 2
-    assert clock_module.BOOST_PRIORITY < clock_module.REALTIME_PRIORITY
+    assert priority.BOOST_PRIORITY < priority.REALTIME_PRIORITY
 
 
 def test_a_boost_handed_over_is_not_dropped_here(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
-    boost = clock_module.RequestBoost(Ticks())
+    boost = priority.RequestBoost(Ticks())
     assert boost.hand_over() is False
     with boost:
         pass
@@ -331,8 +332,8 @@ def test_a_boost_handed_over_is_not_dropped_here(monkeypatch: pytest.MonkeyPatch
 def test_the_boost_keeps_to_its_budget_per_second(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     ticks = Ticks()
-    boost = clock_module.RequestBoost(ticks)
-    budget_ns = clock_module.BOOST_BUDGET_NS
+    boost = priority.RequestBoost(ticks)
+    budget_ns = priority.BOOST_BUDGET_NS
     for _ in range(4):  # 4 requests of a quarter of the budget each use it up
         with boost:
             ticks.now_ns += budget_ns // 4
@@ -355,7 +356,7 @@ def test_the_boost_keeps_to_its_budget_per_second(monkeypatch: pytest.MonkeyPatc
 def test_a_refused_boost_is_not_asked_again(monkeypatch: pytest.MonkeyPatch) -> None:
     fake = FakeOs(monkeypatch)
     fake.refuse.add("sched_setscheduler")
-    boost = clock_module.RequestBoost(Ticks())
+    boost = priority.RequestBoost(Ticks())
     with boost:
         pass
     with boost:
@@ -367,7 +368,7 @@ def test_a_refused_boost_is_not_asked_again(monkeypatch: pytest.MonkeyPatch) -> 
 
 def test_a_dropped_boost_has_nothing_to_hand_over(monkeypatch: pytest.MonkeyPatch) -> None:
     FakeOs(monkeypatch)
-    boost = clock_module.RequestBoost(Ticks())
+    boost = priority.RequestBoost(Ticks())
     with boost:
         pass
     boost.drop()
@@ -383,7 +384,7 @@ def test_a_refused_drop_leaves_the_thread_serving(monkeypatch: pytest.MonkeyPatc
             raise PermissionError(1, "Operation not permitted")
 
     monkeypatch.setattr(os, "sched_setscheduler", sched_setscheduler)
-    boost = clock_module.RequestBoost(Ticks())
+    boost = priority.RequestBoost(Ticks())
     with boost:
         pass
     boost.drop()  # no exception: the request is still answered
@@ -396,8 +397,8 @@ def test_the_budget_second_starts_at_the_first_boost_and_lasts_1_s(
     fake = FakeOs(monkeypatch)
     ticks = Ticks()
     ticks.now_ns = 0  # a monotonic clock that starts with the thread
-    boost = clock_module.RequestBoost(ticks)
-    budget_ns = clock_module.BOOST_BUDGET_NS
+    boost = priority.RequestBoost(ticks)
+    budget_ns = priority.BOOST_BUDGET_NS
     assert budget_ns == 100_000_000  # 100 ms of every second (the module docstring)
     for _ in range(4):
         with boost:
@@ -420,9 +421,9 @@ def test_the_budget_second_counts_from_a_late_first_boost(monkeypatch: pytest.Mo
     fake = FakeOs(monkeypatch)
     ticks = Ticks()  # 1000 s after boot
     start_ns = ticks.now_ns
-    boost = clock_module.RequestBoost(ticks)
+    boost = priority.RequestBoost(ticks)
     with boost:
-        ticks.now_ns += clock_module.BOOST_BUDGET_NS  # one long request uses it all
+        ticks.now_ns += priority.BOOST_BUDGET_NS  # one long request uses it all
     boost.drop()
     fake.calls.clear()
     ticks.now_ns = start_ns + 1_000_000_000 - 1
