@@ -55,6 +55,13 @@ def _run(clock: CycleClock, seconds: float) -> None:
     time.sleep(seconds)
     clock.stop()
     assert clock._thread is None  # stopped within the join's bound
+    assert clock.error is None  # (a stop that failed would be kept here)
+
+
+def _cpu_ns(thread: threading.Thread) -> int:
+    """The thread's time on a core so far (Linux schedstat)."""
+    with open(f"/proc/{os.getpid()}/task/{thread.native_id}/schedstat") as f:
+        return int(f.read().split()[0])
 
 
 @needs_two_cores
@@ -77,7 +84,16 @@ def test_the_backup_runs_the_cycles_a_held_off_task_thread_misses() -> None:
 def test_a_task_thread_on_time_leaves_the_backup_asleep() -> None:
     cycles = Cycles()
     clock = CycleClock(cycles, threading.RLock(), speed=1.0, backup=True)
-    _run(clock, 0.3)
+    clock.start()
+    time.sleep(0.05)
+    backup = next(t for t in threading.enumerate() if t.name == "plc-clock-backup")
+    cpu_ns = _cpu_ns(backup)
+    time.sleep(0.4)
+    # It wakes once a cycle, without the interpreter lock: about 30 us of a core each here
+    # (3 % of it); a backup that spun would take the whole core (0.4 s).
+    assert _cpu_ns(backup) - cpu_ns < 100_000_000
+    clock.stop()
+    assert clock.error is None
     names = {t.name for t in threading.enumerate()}
     assert "plc-clock-backup" not in names  # stopped with the clock
     # (a busy machine may hold the task thread off now and then: the backup ran those only)
