@@ -187,6 +187,7 @@ class CycleClock:
         self._start_ns: int
         self._k: int
         self._wall_ns: int
+        self._slack_ns: int  # a cycle not begun this long after its time is overdue (the gate)
         self.error: BaseException | None = None
         self.realtime = False  # the thread runs with the real-time policy (SCHED_FIFO)
         # The latest overruns of a paced clock: (when the cycle was due, began, ended) on the
@@ -261,8 +262,9 @@ class CycleClock:
 
     def _run_paced(self, speed: float) -> None:
         self._wall_ns = max(1, round(self.period_ns / speed))
+        self._slack_ns = round(GATE_SLACK_PERIODS * self._wall_ns)
         self._start_ns, self._k = self._now_ns(), 0
-        self.gate.due_ns = self._start_ns + round(GATE_SLACK_PERIODS * self._wall_ns)
+        self.gate.due_ns = self._start_ns + self._slack_ns
         backup = self._start_backup()
         try:
             realtime = self.realtime
@@ -335,7 +337,7 @@ class CycleClock:
             due_ns = self._start_ns + self._k * wall_ns
             began_ns = self._now_ns()
             if began_ns < due_ns + offset_ns:
-                return realtime  # another thread ran the cycle this one waited for
+                return realtime  # another thread ran the cycle this one waited for (or early)
             lateness_ns = began_ns - due_ns
             self.stats.max_lateness_ns = max(self.stats.max_lateness_ns, lateness_ns)
             if lateness_ns > self.max_catch_up_cycles * wall_ns:
@@ -355,7 +357,7 @@ class CycleClock:
             next_due_ns = self._start_ns + self._k * wall_ns
             if watch is not None:
                 watch.next(next_due_ns)
-            self.gate.ran(next_due_ns + round(GATE_SLACK_PERIODS * wall_ns))
+            self.gate.ran(next_due_ns + self._slack_ns)
             end_ns = self._now_ns()
             if end_ns > next_due_ns:
                 self.stats.overruns += 1

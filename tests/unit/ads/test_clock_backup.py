@@ -240,7 +240,7 @@ def test_a_turn_runs_only_a_cycle_past_its_time_and_the_offset() -> None:
     now = [0]
     cycles = Cycles()
     clock = CycleClock(cycles, threading.RLock(), monotonic_ns=lambda: now[0])
-    clock._wall_ns, clock._start_ns, clock._k = 1_000_000, 0, 1
+    clock._wall_ns, clock._slack_ns, clock._start_ns, clock._k = 1_000_000, 250_000, 0, 1
     for at, offset, runs in ((800_000, 300_000, False), (1_200_000, 300_000, False),
                              (999_999, 0, False), (1_300_000, 300_000, True)):  # fmt: skip
         now[0] = at
