@@ -51,7 +51,7 @@ from fakes.serve import CellService  # noqa: E402
 from tests.integration.ads.conftest import DoubleTarget  # noqa: E402
 
 FIXTURE = REPO / "tests" / "integration" / "ads" / "plc_fixture" / "AdsFixture.plcproj"
-STALL_NS = 500_000  # a cycle that begins this late was held off its core (or the GIL)
+STALL_NS = 500_000  # a wake-up or cycle this late was held off its core (or the GIL)
 QUIET_VARIABLE = "GVL_Ads.nSampleBufferSize"  # set once at start: on-change never fires
 START_TIMEOUT_S = 180.0  # a cold soft PLC parse cache costs ~40 s for the cell
 
@@ -337,7 +337,7 @@ print(count)
 _PACED = """
 import os, sys, time
 # The PLC clock's pacing and priority, without its work or an interpreter shared with others.
-seconds, period_ns = float(sys.argv[1]), 1_000_000
+seconds, stall_ns, period_ns = float(sys.argv[1]), int(sys.argv[2]), 1_000_000
 try:
     os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
 except OSError:
@@ -349,7 +349,7 @@ while k * period_ns < seconds * 1e9:
     if now < due:
         time.sleep((due - now) / 1e9)
     woke = time.monotonic_ns()
-    stalls += woke - due >= 500_000  # the machine held a real-time thread off its core
+    stalls += woke - due >= stall_ns  # the machine held a real-time thread off its core
     k += 1
     late += woke > start + k * period_ns
 print(k, late, stalls)
@@ -367,7 +367,9 @@ def _on_time_with_clients(net_id: str, port: int, clients: int, seconds: float) 
     polls_before = stats["native_polls"]
     start_ns = time.monotonic_ns()
     paced = subprocess.Popen(
-        [sys.executable, "-c", _PACED, str(seconds)], stdout=subprocess.PIPE, text=True
+        [sys.executable, "-c", _PACED, str(seconds), str(STALL_NS)],
+        stdout=subprocess.PIPE,
+        text=True,
     )
     readers = [
         subprocess.Popen(

@@ -47,9 +47,9 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 from fakes.ads import priority
+from fakes.ads.native import Watch, new_watch
 from fakes.ads.priority import MIN_REALTIME_PERIOD_NS
 
 CycleFunction = Callable[[], Callable[[], None] | None]
@@ -75,29 +75,6 @@ def parse_speed(text: str) -> float | None:
     if not speed > 0:
         raise ValueError(f"speed must be positive, got {text!r}")
     return speed
-
-
-class Watch(Protocol):
-    """What ``fakes.ads._frontend.Watch`` offers (``_frontend_watch.c``)."""
-
-    def begin(self, due_ns: int) -> None: ...
-
-    def next(self, due_ns: int) -> None: ...
-
-    def stop(self) -> None: ...
-
-    def wait(self, offset_ns: int, recheck_ns: int) -> bool | None: ...
-
-
-def new_watch() -> Watch | None:
-    """A backup watch, or None where the extension is not built (the clock then runs without
-    a backup)."""
-    try:
-        from fakes.ads import _frontend  # type: ignore[attr-defined]
-    except ImportError:
-        return None
-    watch: Watch = _frontend.Watch()
-    return watch
 
 
 class CycleGate:

@@ -26,6 +26,9 @@ waking a halted core for each request costs more than serving it (a pyads client
 handle on an idle 2-core VM: about 9 000 reads/s sleeping, 14 000-21 000 polling).
 ``CELLCTL_ADS_POLL_US`` sets the window in microseconds (0: never poll).
 
+The extension also holds the PLC clock's backup watch (``new_watch``, ``_frontend_watch.c``;
+see ``fakes.ads.clock``).
+
 Without the extension (or with ``CELLCTL_ADS_NATIVE=0``) ``front_end`` returns None, with one
 log line, and the server serves every request in Python.
 """
@@ -125,6 +128,28 @@ def poll_window_ns() -> int:
             " (0: never poll)"
         )
     return int(text) * 1000
+
+
+class Watch(Protocol):
+    """What ``fakes.ads._frontend.Watch`` offers (``_frontend_watch.c``): what the PLC clock's
+    backup thread waits on (``fakes.ads.clock``)."""
+
+    def begin(self, due_ns: int) -> None: ...
+
+    def next(self, due_ns: int) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def wait(self, offset_ns: int, recheck_ns: int) -> bool | None: ...
+
+
+def new_watch() -> Watch | None:
+    """A backup watch, or None where the extension is not built (the clock then runs without
+    a backup)."""
+    if _EXTENSION is None:
+        return None
+    watch: Watch = _EXTENSION.Watch()
+    return watch
 
 
 def new_link(front: Front, fd: int, max_frame_bytes: int) -> Any:

@@ -13,7 +13,8 @@ from collections.abc import Callable
 import pytest
 
 from fakes.ads import priority
-from fakes.ads.clock import CycleClock, Watch, new_watch
+from fakes.ads.clock import CycleClock
+from fakes.ads.native import Watch, new_watch
 
 needs_two_cores = pytest.mark.skipif(
     len(os.sched_getaffinity(0)) < 2, reason="a backup thread needs a second core"
